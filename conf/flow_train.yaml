@@ -1,15 +1,16 @@
 # Train TinyFlowNet on a teacher dataset (paper supplement; spec/agent.md §3).
 #   flowrl-flow-data task=chaser2d && flowrl-flow-train task=chaser2d                  # the code's 600k-step schedule
-#   flowrl-flow-train task=chaser2d schedule=cpu                                      # scaled down for a CPU
+#   flowrl-flow-train task=chaser2d schedule=cpu                                      # the CPU preset (shipped nets)
 defaults:
+  - _self_               # first, so a schedule preset may also set the loss and precision below
   - schedule: code
   - override hydra/job_logging: stdout   # no log file in the working directory
-  - _self_
 
 task: chaser2d
 dataset: data/flow/${task}_gt.h5
 variant: code          # code | paper (Table S3: no upsampled flow into the last layer)
 batch_size: 8
+loss_weighting: code  # code (mean over all pixels) | balanced (static and moving pixels weighted equally)
 precision: float32     # bf16: forward under bf16 autocast, channels-last (~3x faster on CPUs with bf16 units)
 seed: 0
 val_every: 5000

@@ -15,5 +15,6 @@ ppo:
   clip_value: 0.2
   code_advantage_norm: true   # (A - mean) / (population std + 1e-8) per minibatch
   bootstrap_truncation: false # the code treats time-outs as terminal; true bootstraps them
+  values_from_rollout: true   # GAE reuses V(s) computed with the actions (same advantages, ~15% faster); false: re-run the critic
   normalize_state: true       # running mean/std of the robot vector (ImVecNormalize)
   scale_reward: true          # reward / std of a running discounted return

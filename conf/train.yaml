@@ -15,6 +15,8 @@ defaults:
 seed: 0
 device: cpu
 threads: 1            # torch threads in this process (2-core machines: 1 leaves a core to rendering)
+gl_threads: 0         # LP_NUM_THREADS for Mesa's software GL (llvmpipe): 0 rasterises in the calling thread,
+                      # ~5% faster on 2 cores; null keeps Mesa's default (a thread per core), better on big nodes
 total_frames: 20000000   # the code ran int(2e7 * 1.01); 20M as the paper reports
 eval:
   every_frames: 500000

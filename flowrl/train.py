@@ -28,7 +28,9 @@ from tqdm import tqdm
 
 from flowrl import keys
 from flowrl.modules.actor_critic import ActorCritic, make_actor_critic, recurrent_env_transforms
+from flowrl.modules.trunk import resolve_precision
 from flowrl.ppo_loss import make_gae, make_ppo_loss
+from flowrl.rollout_gae import RolloutValueGAE, collection_policy
 from flowrl.run_logger import RunLogger
 from flowrl.train_env import make_train_env, transform_of
 from flowrl.transforms import ReturnScalingTransform, StateNormTransform
@@ -50,7 +52,8 @@ def build_env(cfg: DictConfig, num_envs: int, seed: int) -> TransformedEnv:
 
 def build_agent(cfg: DictConfig, env: TransformedEnv) -> ActorCritic:
     agent_kwargs = OmegaConf.to_container(cfg.input.agent, resolve=True)
-    return make_actor_critic(env.observation_spec, env.action_spec, perception=cfg.model.perception, **agent_kwargs)
+    return make_actor_critic(env.observation_spec, env.action_spec, perception=cfg.model.perception,
+                             precision=resolve_precision(cfg.model.precision, cfg.device), **agent_kwargs)
 
 
 def add_agent_transforms(env: TransformedEnv, agent: ActorCritic) -> TransformedEnv:
@@ -125,7 +128,10 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
         torch.set_rng_state(state["torch_rng"])
 
     # Advantage, loss, logger, eval env
-    gae = make_gae(agent.critic, gamma=ppo.gamma, lmbda=ppo.lmbda, bootstrap_truncation=ppo.bootstrap_truncation)
+    # The feed-forward agent collects V(s) with its actions and GAE reuses them (flowrl.rollout_gae)
+    rollout_values = ppo.values_from_rollout and agent.lstm is None
+    gae_class = RolloutValueGAE if rollout_values else make_gae
+    gae = gae_class(agent.critic, gamma=ppo.gamma, lmbda=ppo.lmbda, bootstrap_truncation=ppo.bootstrap_truncation)
     loss_module = make_ppo_loss(agent.actor, agent.value_head, clip_epsilon=ppo.clip_epsilon,
                                 critic_coeff=ppo.critic_coeff, clip_value=ppo.clip_value,
                                 code_advantage_norm=ppo.code_advantage_norm)
@@ -137,7 +143,8 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
         eval_env = add_agent_transforms(build_env(cfg, cfg.eval.episodes, cfg.seed + 1_000_003), agent)
 
     frames_per_batch = ppo.num_envs * ppo.steps_per_env
-    collector = Collector(env, agent.actor, frames_per_batch=frames_per_batch,
+    policy = collection_policy(agent.actor, agent.value_head) if rollout_values else agent.actor
+    collector = Collector(env, policy, frames_per_batch=frames_per_batch,
                           total_frames=max(cfg.total_frames - frames, frames_per_batch))
     bar = tqdm(total=cfg.total_frames, initial=frames, desc=cfg.run_name, unit="frame", disable=not progress)
     metrics: dict[str, float] = {}
@@ -147,8 +154,11 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
         with torch.no_grad(), set_recurrent_mode(agent.lstm is not None):
             data = gae(data)
         losses = []
+        # The loss reads only the root (observation, action, old log-prob and value, advantage, target):
+        # gathering "next" too would copy twice the pixels every minibatch needs.
+        learn = data.exclude("next")
         for _ in range(ppo.epochs):  # PPO epochs over shuffled minibatches (whole rows for the LSTM)
-            for batch in minibatches(data, ppo.minibatches, recurrent=agent.lstm is not None):
+            for batch in minibatches(learn, ppo.minibatches, recurrent=agent.lstm is not None):
                 with set_recurrent_mode(agent.lstm is not None):
                     out = loss_module(batch)
                 loss = out["loss_objective"] + out["loss_critic"]
@@ -211,6 +221,8 @@ def main() -> None:
     @hydra.main(config_path=str(require_config_dir()), config_name="train", version_base="1.3")
     def run(cfg: DictConfig) -> float:
         torch.set_num_threads(cfg.threads)
+        if cfg.gl_threads is not None:  # read by Mesa when the first GL context is made, so set before any env
+            os.environ.setdefault("LP_NUM_THREADS", str(cfg.gl_threads))
         metrics = train(cfg, HydraConfig.get().runtime.output_dir)
         print(" ".join(f"{k}={v:.3f}" for k, v in metrics.items()))
         return float(metrics.get("eval/score", np.nan))

@@ -42,7 +42,11 @@ def _view_epe(a: torch.Tensor, b: torch.Tensor, name: str) -> torch.Tensor:
     return torch.linalg.vector_norm(split(a) - split(b), dim=-3)
 
 
-def flow_loss(flow: torch.Tensor, upflow: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+FLOW_LOSS_WEIGHTINGS = ("code", "balanced")
+
+
+def flow_loss(flow: torch.Tensor, upflow: torch.Tensor, target: torch.Tensor, weighting: str = "code",
+              moving_threshold: float = DEFAULT_MOVING_THRESHOLD) -> torch.Tensor:
     """The authors' TinyFlowNet training loss (spec/agent.md §3.2; supplement FlowLoss_2D / FlowLoss_3D).
 
     2D: 100 · mean over B×H×W of [EPE(flow, T) + 0.5 · EPE(upflow, T)].
@@ -50,11 +54,30 @@ def flow_loss(flow: torch.Tensor, upflow: torch.Tensor, target: torch.Tensor) ->
     with its first target list (T1) and 0:2 with its second (T2); with our target laid out [top, side] like the
     output, that is T2 = top view (channels 0:2), T1 = side view (channels 2:4), each compared with the matching
     output channels. The weight 100 / V (V views) reproduces both factors.
+
+    ``weighting="balanced"`` (ours, not the paper's) replaces the mean over all pixels by the mean over static
+    pixels plus the mean over moving ones (target longer than ``moving_threshold`` px, per view), the same factor
+    in front. In the 2D datasets ~0.1% of the pixels move (a 9-pixel ball), and EPE's gradient has norm 1 at every
+    pixel however small its error, so under the plain mean the moving pixels' signal drowns in the static pixels'
+    noise: a net at the zero-flow plateau stays there for thousands of steps (the authors ran 600k). Balancing
+    gives both groups equal say, which a CPU budget of a few thousand steps needs. A batch with no moving pixel
+    falls back to the plain mean.
     """
+    if weighting not in FLOW_LOSS_WEIGHTINGS:
+        raise ValueError(f"unknown flow loss weighting {weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
     full = _view_epe(flow, target, "flow_loss")
     half = _view_epe(upflow, target, "flow_loss")
     views = full.shape[-3]
-    return (100.0 / views) * (full + 0.5 * half).sum(dim=-3).mean()
+    per_pixel = full + 0.5 * half  # [*B, V, H, W]
+    if weighting == "code":
+        return (100.0 / views) * per_pixel.sum(dim=-3).mean()
+    moving = _view_epe(torch.zeros_like(target), target, "flow_loss") > moving_threshold
+    static = ~moving
+    if not moving.any():
+        return (100.0 / views) * per_pixel.sum(dim=-3).mean()
+    # Each mean is over the (sample, view, pixel) entries of its group; × V matches the code's sum over views.
+    static_mean = per_pixel[static].mean() if static.any() else per_pixel.new_zeros(())
+    return 100.0 * (static_mean + per_pixel[moving].mean())
 
 
 @torch.no_grad()

@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from flowrl.flow.dataset import FlowPairs, load_pairs
-from flowrl.flow.losses import flow_loss, flow_metrics
+from flowrl.flow.losses import FLOW_LOSS_WEIGHTINGS, flow_loss, flow_metrics
 from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
 from flowrl.run_logger import RunLogger
 
@@ -78,15 +78,18 @@ PRECISIONS = ("float32", "bf16")
 def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSchedule = FlowSchedule(),
           variant: str = "code", batch_size: int = 8, seed: int = 0, val_every: int = 5000,
           checkpoint_every: int = 5000, loggers=("csv",), resume: bool = True, progress: bool = True,
-          config: dict | None = None, precision: str = "float32") -> dict[str, float]:
+          config: dict | None = None, precision: str = "float32", loss_weighting: str = "code") -> dict[str, float]:
     """Trains and returns the final validation metrics; writes ``tinyflownet.pt`` and logs under ``out_dir``.
 
     ``precision="bf16"`` runs the forward pass under bf16 autocast with channels-last tensors (the loss and the
     optimiser stay float32): about 3x the float32 speed on CPUs with bf16 matrix units, at a precision cost that
-    ``flowrl-flow-eval`` measures in float32.
+    ``flowrl-flow-eval`` measures in float32. ``loss_weighting`` is ``flow_loss``'s: ``"code"`` (the authors' mean
+    over all pixels) or ``"balanced"`` (static and moving pixels weighted equally; what short CPU schedules need).
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
+    if loss_weighting not in FLOW_LOSS_WEIGHTINGS:
+        raise ValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
     bf16 = precision == "bf16"
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -107,7 +110,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
         logger.resume_from(step)
     meta = {"dataset": str(dataset), "teacher": train_data.meta.teacher, "frame_gap": train_data.meta.frame_gap,
             "train_pairs": len(train_data), "val_pairs": len(val_data), "schedule": dataclasses.asdict(schedule),
-            "batch_size": batch_size, "seed": seed, "precision": precision}
+            "batch_size": batch_size, "seed": seed, "precision": precision,
+            "loss_weighting": loss_weighting}
     bar = tqdm(total=schedule.steps, initial=step, desc=f"TinyFlowNet {task}", unit="step", disable=not progress)
     losses, started = [], time.perf_counter()
     while step < schedule.steps:
@@ -118,7 +122,7 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
             group["lr"] = schedule.lr_at(step)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             flow, upflow = net(pair.contiguous(memory_format=memory_format))
-        loss = flow_loss(flow.float(), upflow.float(), target)
+        loss = flow_loss(flow.float(), upflow.float(), target, loss_weighting)
         if not torch.isfinite(loss):
             raise NonFiniteLossError(f"TinyFlowNet loss is {loss.item()} at step {step}; the last good checkpoint "
                                      f"{state_path} is kept — lower the learning rate or check the dataset")
@@ -153,7 +157,8 @@ def main() -> None:
     def run(cfg) -> None:
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,
                         cfg.seed, cfg.val_every, cfg.checkpoint_every, tuple(cfg.loggers), cfg.resume,
-                        config=OmegaConf.to_container(cfg, resolve=True), precision=cfg.precision)
+                        config=OmegaConf.to_container(cfg, resolve=True), precision=cfg.precision,
+                        loss_weighting=cfg.loss_weighting)
         print(" ".join(f"{k}={v:.4f}" for k, v in metrics.items()))
 
     run()

@@ -81,6 +81,7 @@ def make_actor_critic(
     flow_from_scratch: bool = False,
     flow_pair_keys: tuple[NestedKey, NestedKey] = (keys.PIXELS_PREV, keys.PIXELS),
     flow_variant: str = "code",
+    precision: str = "float32",
     generator: torch.Generator | None = None,
 ) -> ActorCritic:
     """Builds the authors' agent for an env with these specs (Amiranashvili et al. 2018, Table S1; spec/agent.md §1).
@@ -109,6 +110,7 @@ def make_actor_critic(
         flow_pair_keys: (previous frame, current frame) keys fed to the TinyFlowNet (uint8 pixels are divided
             by 255, float frames are taken as they are).
         flow_variant: TinyFlowNet variant (``"code"`` or ``"paper"``).
+        precision: the perception CNN's arithmetic, ``"float32"`` or ``"bf16"`` (see ``ActorCriticTrunk``).
         generator: optional generator for every initial weight (same generator state, same parameters).
 
     Example:
@@ -155,7 +157,8 @@ def make_actor_critic(
 
     cnn = PERCEPTIONS[perception](in_channels, height=height, width=width, generator=generator)
     trunk_net = ActorCriticTrunk(cnn, cnn.out_features, image_scales, state_dim, flow_net=flow_net,
-                                 pair_scales=pair_scales, middle=not lstm, generator=generator)
+                                 pair_scales=pair_scales, middle=not lstm, precision=precision,
+                                 generator=generator)
     trunk_in_keys = pair_keys + image_keys + state_keys
     lstm_module = None
     if lstm:

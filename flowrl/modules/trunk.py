@@ -43,6 +43,11 @@ class ActorCriticTrunk(nn.Module):
         flow_net: optional flow network called on the [prev, cur] pair; it returns ``(flow, upflow)``.
         pair_scales: factors for the previous and current frames fed to ``flow_net``.
         middle: keep the middle FC (``False`` for the LSTM agent).
+        precision: ``"float32"`` (the code's) or ``"bf16"``: the perception CNN runs under CPU bf16 autocast
+            with channels-last weights and input, its features cast back to float32 (the FCs, heads, log-probs
+            and losses stay float32). On CPUs with bf16 matrix units (AVX512-BF16/AMX) the CNN is the largest
+            cost of a PPO update and this makes the whole update ~14% faster (bench/train.py), at a feature
+            error of ~0.4% relative. The parameters stay float32, so checkpoints do not depend on it.
         generator: optional generator for the initial weights of the two FCs.
 
     Example:
@@ -63,6 +68,7 @@ class ActorCriticTrunk(nn.Module):
         flow_net: nn.Module | None = None,
         pair_scales: Sequence[float] = (1 / 255, 1 / 255),
         middle: bool = True,
+        precision: str = "float32",
         generator: torch.Generator | None = None,
     ):
         super().__init__()
@@ -72,7 +78,11 @@ class ActorCriticTrunk(nn.Module):
             raise ValueError(f"pair_scales needs two factors (previous, current frame), got {list(pair_scales)}")
         if state_dim < 1:
             raise ValueError(f"ActorCriticTrunk needs a state vector, got state_dim={state_dim!r}")
-        self.perception, self.flow_net = perception, flow_net
+        if precision not in PRECISIONS:
+            raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
+        self.perception, self.flow_net, self.precision = perception, flow_net, precision
+        if precision == "bf16":
+            self.perception.to(memory_format=torch.channels_last)  # in place: the Parameters stay the same objects
         self.image_scales = tuple(float(s) for s in image_scales)
         self.pair_scales = tuple(float(s) for s in pair_scales)
         self.state_fc = orthogonal_init_(nn.Linear(state_dim, STATE_UNITS), SQRT2, generator)
@@ -90,14 +100,45 @@ class ActorCriticTrunk(nn.Module):
                 f"ActorCriticTrunk expects {n_pair} flow-pair, {n_images} image and at least one state input, "
                 f"got {len(inputs)} tensors"
             )
-        images = [x.to(torch.float32) * s for x, s in zip(inputs[n_pair:n_pair + n_images], self.image_scales)]
+        images = [_scaled(x, s) for x, s in zip(inputs[n_pair:n_pair + n_images], self.image_scales)]
         if self.flow_net is not None:
-            prev, cur = (x.to(torch.float32) * s for x, s in zip(inputs[:2], self.pair_scales))
+            prev, cur = (_scaled(x, s) for x, s in zip(inputs[:2], self.pair_scales))
             flow, _ = self.flow_net(torch.cat([prev, cur], dim=-3))  # the half-resolution output is unused
             images.insert(0, flow)
-        x = torch.cat(images, dim=-3)
+        x = images[0] if len(images) == 1 else torch.cat(images, dim=-3)
         batch = x.shape[:-3]
-        features = self.perception(x.reshape(-1, *x.shape[-3:])).reshape(*batch, -1)
-        state = torch.tanh(self.state_fc(torch.cat(inputs[n_pair + n_images:], dim=-1)))
+        features = self._perceive(x.reshape(-1, *x.shape[-3:])).reshape(*batch, -1)
+        states = inputs[n_pair + n_images:]
+        state = torch.tanh(self.state_fc(states[0] if len(states) == 1 else torch.cat(states, dim=-1)))
         h = torch.cat([features, state], dim=-1)
         return h if self.middle_fc is None else torch.tanh(self.middle_fc(h))
+
+    def _perceive(self, x: torch.Tensor) -> torch.Tensor:
+        if self.precision == "float32":
+            return self.perception(x)
+        with torch.autocast(x.device.type, dtype=torch.bfloat16):
+            return self.perception(x.contiguous(memory_format=torch.channels_last)).float()
+
+
+PRECISIONS = ("float32", "bf16")
+"""Arithmetic of the perception CNN (see ``ActorCriticTrunk``)."""
+
+
+def resolve_precision(name: str, device: str | torch.device = "cpu") -> str:
+    """``"auto"`` -> ``"bf16"`` on a CPU with native bf16 arithmetic (where it is faster), else ``"float32"``.
+
+    Without bf16 units, CPU autocast emulates bf16 and is slower than float32; on GPUs float32 is kept, as the
+    code ran. Other names are returned as they are (``ActorCriticTrunk`` checks them).
+    """
+    if name != "auto":
+        return name
+    native = torch.device(device).type == "cpu" and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+    return "bf16" if native else "float32"
+
+
+def _scaled(x: torch.Tensor, scale: float) -> torch.Tensor:
+    """``x`` as float32 times ``scale``; scales in place when the cast made a new tensor (uint8 pixels)."""
+    y = x.to(torch.float32)
+    if scale == 1.0:
+        return y
+    return y.mul_(scale) if y is not x else y * scale

@@ -90,3 +90,18 @@ def test_metrics_3d_average_over_views_and_nan_without_motion():
     assert math.isnan(m["epe_moving"]) and math.isnan(m["epe_zero_moving"]) and m["moving_fraction"] == 0.0
     with pytest.raises(ValueError, match="moving_threshold"):
         flow_metrics(flow, target, moving_threshold=-1.0)
+
+
+def test_balanced_loss_weights_static_and_moving_pixels_equally():
+    target = torch.zeros(1, 2, 2, 2)
+    target[0, :, 0, 0] = torch.tensor([3.0, 4.0])  # the one moving pixel, |T| = 5
+    flow = torch.zeros_like(target)
+    flow[0, 1, 0, 1] = 1.0  # a static pixel predicted 1 px off
+    upflow = torch.zeros_like(target)
+    # Per pixel EPE(flow) + 0.5 EPE(upflow): moving 5 + 2.5 = 7.5; static [1, 0, 0].
+    assert flow_loss(flow, upflow, target).item() == pytest.approx(100 * (7.5 + 1) / 4)
+    assert flow_loss(flow, upflow, target, "balanced").item() == pytest.approx(100 * (1 / 3 + 7.5))
+    # No moving pixel: the plain mean.
+    assert flow_loss(flow, upflow, torch.zeros_like(target), "balanced").item() == pytest.approx(100 * 1 / 4)
+    with pytest.raises(ValueError, match="balanced"):
+        flow_loss(flow, upflow, target, "median")

@@ -64,7 +64,7 @@ def test_non_finite_loss_stops_with_the_last_good_checkpoint(tmp_path, monkeypat
     out = tmp_path / "run"
     train("chaser2d", data, out, FlowSchedule(steps=2), batch_size=4, checkpoint_every=2, progress=False)
     good = torch.load(out / "train_state.pt", weights_only=True)
-    monkeypatch.setattr(train_flow, "flow_loss", lambda *a: torch.tensor(float("nan")))
+    monkeypatch.setattr(train_flow, "flow_loss", lambda *a, **k: torch.tensor(float("nan")))
     with pytest.raises(NonFiniteLossError, match="loss is nan at step 3; the last good checkpoint .* is kept"):
         train("chaser2d", data, out, FlowSchedule(steps=4), batch_size=4, checkpoint_every=2, progress=False)
     assert torch.load(out / "train_state.pt", weights_only=True)["step"] == good["step"] == 2

@@ -382,3 +382,40 @@ def test_actor_output_keys_match_what_the_loss_reads(obs_spec, env):
     assert loss.tensor_keys.sample_log_prob == keys.ACTION_LOG_PROB
     assert loss.tensor_keys.value == keys.STATE_VALUE and loss.tensor_keys.action == keys.ACTION
     assert set(agent.actor.out_keys) >= {keys.ACTION, keys.ACTION_LOG_PROB, keys.LOC, keys.SCALE}
+
+
+def test_bf16_perception_matches_float32_and_keeps_float32_parameters(obs_spec, env):
+    exact = make_actor_critic(obs_spec, env.action_spec, generator=_gen(4))
+    fast = make_actor_critic(obs_spec, env.action_spec, precision="bf16", generator=_gen(4))
+    batch = _batch(env)
+    ref = exact.critic(batch.clone())[keys.TRUNK_OUTPUT]
+    out = fast.critic(batch.clone())[keys.TRUNK_OUTPUT]
+    assert out.dtype == torch.float32 and all(p.dtype == torch.float32 for p in fast.actor.parameters())
+    rel = ((out - ref).abs().max() / ref.abs().max()).item()
+    assert 0 < rel < 0.03  # bf16 has 8 mantissa bits: different, but by a few per mille of the features
+    fast.critic(batch.clone())[keys.STATE_VALUE].sum().backward()
+    assert all(p.grad is not None and p.grad.dtype == torch.float32 for p in fast.critic.parameters())
+    assert set(exact.actor.state_dict()) == set(fast.actor.state_dict())  # checkpoints do not depend on it
+
+
+def test_trunk_scaling_leaves_float_inputs_untouched():
+    from flowrl.modules.nature_cnn import NatureCNN
+
+    trunk = ActorCriticTrunk(NatureCNN(3), 3136, image_scales=[0.5], state_dim=2, generator=_gen(5))
+    image = torch.rand(2, 3, 84, 84)
+    before = image.clone()
+    expected = trunk.perception(before * 0.5)
+    trunk(image, torch.zeros(2, 2))
+    torch.testing.assert_close(image, before)
+    torch.testing.assert_close(trunk.perception(image * 0.5), expected)
+
+
+def test_unknown_precision_and_auto():
+    from flowrl.modules.nature_cnn import NatureCNN
+    from flowrl.modules.trunk import resolve_precision
+
+    with pytest.raises(ValueError, match="float32"):
+        ActorCriticTrunk(NatureCNN(3), 3136, image_scales=[1.0], state_dim=2, precision="fp16")
+    native = torch.ops.mkldnn._is_mkldnn_bf16_supported()
+    assert resolve_precision("auto") == ("bf16" if native else "float32")
+    assert resolve_precision("auto", "cuda") == "float32" and resolve_precision("bf16") == "bf16"
