@@ -13,6 +13,7 @@ batch_size: 8
 loss_weighting: code  # code (mean over all pixels) | balanced (static and moving pixels weighted equally)
 precision: float32     # bf16: forward under bf16 autocast, channels-last (~3x faster on CPUs with bf16 units)
 seed: 0
+threads: 1             # torch threads; 1 on a shared 2-core CPU (two threads next to any other job run ~30x slower)
 val_every: 5000
 checkpoint_every: 5000
 loggers: [csv]         # add wandb for offline wandb runs

@@ -145,7 +145,8 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
     frames_per_batch = ppo.num_envs * ppo.steps_per_env
     policy = collection_policy(agent.actor, agent.value_head) if rollout_values else agent.actor
     collector = Collector(env, policy, frames_per_batch=frames_per_batch,
-                          total_frames=max(cfg.total_frames - frames, frames_per_batch))
+                          total_frames=max(cfg.total_frames - frames, frames_per_batch),
+                          auto_register_policy_transforms=False)  # add_agent_transforms did it already
     bar = tqdm(total=cfg.total_frames, initial=frames, desc=cfg.run_name, unit="frame", disable=not progress)
     metrics: dict[str, float] = {}
     started = time.perf_counter()

@@ -19,7 +19,9 @@ from flowrl.plotting.figures import FIGURES
 
 # Runs per figure as the headers state them: tasks x conditions x seeds over all of the figure's commands.
 EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 6 * 3, "fig6_speed": 4 * 6 * 3,
-                 "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3}
+                 "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3, "cpu_repro": 2 * 5 * 3}
+SINGLE_RUN_PRESETS = {"cpu_quick"}
+"""Experiment configs that are one run's settings, not a figure's sweep."""
 
 
 def header_commands(figure: str) -> list[list[str]]:
@@ -78,7 +80,8 @@ def figure(request):
 
 
 def test_every_figure_config_has_a_plot_layout_and_back():
-    assert set(EXPECTED_RUNS) == set(FIGURES) == {p.stem for p in (CONFIG_DIR / "experiment").glob("fig*.yaml")}
+    sweeps = {p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")} - SINGLE_RUN_PRESETS
+    assert set(EXPECTED_RUNS) == set(FIGURES) == sweeps
 
 
 def test_figure_sweeps_the_documented_number_of_runs_into_distinct_dirs(figure):

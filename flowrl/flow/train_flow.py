@@ -155,6 +155,7 @@ def main() -> None:
 
     @hydra.main(config_path=str(require_config_dir()), config_name="flow_train", version_base="1.3")
     def run(cfg) -> None:
+        torch.set_num_threads(cfg.threads)
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,
                         cfg.seed, cfg.val_every, cfg.checkpoint_every, tuple(cfg.loggers), cfg.resume,
                         config=OmegaConf.to_container(cfg, resolve=True), precision=cfg.precision,

@@ -78,6 +78,9 @@ FIGURES: dict[str, FigureSpec] = {spec.name: spec for spec in (
                labels={("flow", "nature"): "Pretrained TinyFlowNet",
                        ("flow_scratch", "nature"): "TinyFlowNet from scratch",
                        ("stack", "residual"): "ResNet, image stack", ("diff", "residual"): "ResNet, image difference"}),
+    FigureSpec("cpu_repro", "CPU-scale reproduction: 2D tasks x motion inputs (docs/results/)", ("chaser2d", "catcher2d"),
+               _nature("image", "stack", "diff", "flow_gt", "flow"), linestyles={"flow_gt": "--"},
+               colour_of={"flow_gt": "flow"}, columns=2),
 )}
 GENERIC = FigureSpec("sweep", "flowrl sweep")
 """The layout of a directory that is no paper figure: every task and condition found."""

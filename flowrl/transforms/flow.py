@@ -18,14 +18,19 @@ from flowrl.transforms._specs import motion_with_image_spec
 
 CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 """Where shipped TinyFlowNets live, one ``<task>.pt`` per task (``save_tinyflownet`` files)."""
+SAME_IMAGES_AS = {"keepup3d_high_penalty": "keepup3d"}
+"""Tasks whose images (scene, cameras, object motion) are another task's: they share its TinyFlowNet. KeepUp3d's
+high-motion-penalty variant differs only in the reward (spec/envs.md §6.5)."""
 PRECISIONS = ("bf16", "float32")
 """``bf16``: bfloat16 autocast (the fast CPU path, guides/perf_cpu.md); ``float32``: full precision."""
 
 
 def shipped_flow_checkpoints(directory: str | os.PathLike | None = None) -> list[str]:
-    """Task names that have a shipped TinyFlowNet (``<task>.pt`` in ``directory``, default ``CHECKPOINT_DIR``)."""
+    """Task names that have a shipped TinyFlowNet (``<task>.pt`` in ``directory``, default ``CHECKPOINT_DIR``),
+    counting the tasks of ``SAME_IMAGES_AS`` that share one."""
     directory = Path(CHECKPOINT_DIR if directory is None else directory)
-    return sorted(p.stem for p in directory.glob("*.pt")) if directory.is_dir() else []
+    found = {p.stem for p in directory.glob("*.pt")} if directory.is_dir() else set()
+    return sorted(found | {task for task, owner in SAME_IMAGES_AS.items() if owner in found})
 
 
 def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None = None,
@@ -38,12 +43,13 @@ def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None 
     if checkpoint is None:
         if task is None:
             raise ValueError("load_flow_net needs a checkpoint path or a task name")
-        checkpoint = Path(CHECKPOINT_DIR) / f"{task}.pt"
+        checkpoint = Path(CHECKPOINT_DIR) / f"{SAME_IMAGES_AS.get(task, task)}.pt"
         if not checkpoint.is_file():
             available = shipped_flow_checkpoints()
             raise FileNotFoundError(f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing); available: "
                                     f"{available or 'none'}; train one and pass checkpoint=PATH")
-    return load_tinyflownet(checkpoint, expected_task=task, expected_in_channels=in_channels).net
+    owner = SAME_IMAGES_AS.get(task, task)  # a net trained on the task whose images these are is the right one
+    return load_tinyflownet(checkpoint, expected_task=owner, expected_in_channels=in_channels).net
 
 
 class FlowTransform(PreviousFrameTransform):

@@ -103,6 +103,19 @@ def test_checkpoints_by_path_and_by_task(tmp_path, monkeypatch):
         FlowTransform(task="chaser2d")
 
 
+def test_keepup3d_high_penalty_shares_keepup3ds_net(tmp_path, monkeypatch):
+    net = TinyFlowNet(12, generator=torch.Generator().manual_seed(1))
+    save_tinyflownet(tmp_path / "keepup3d.pt", net, task="keepup3d", meta={})
+    monkeypatch.setattr(flow_module, "CHECKPOINT_DIR", tmp_path)
+    assert shipped_flow_checkpoints() == ["keepup3d", "keepup3d_high_penalty"]
+    shared = load_flow_net(task="keepup3d_high_penalty", in_channels=12)
+    torch.testing.assert_close(shared.flow.weight, net.flow.weight)
+    by_path = load_flow_net(task="keepup3d_high_penalty", checkpoint=tmp_path / "keepup3d.pt")
+    torch.testing.assert_close(by_path.flow.weight, net.flow.weight)
+    with pytest.raises(ValueError, match="not 'catcher3d'"):
+        load_flow_net(task="catcher3d", checkpoint=tmp_path / "keepup3d.pt")
+
+
 def test_bad_arguments_raise_actionable_errors(envs):
     with pytest.raises(ValueError, match="either flownet or checkpoint/task"):
         FlowTransform(TinyFlowNet(6), task="chaser2d")

@@ -1,0 +1,24 @@
+# @package _global_
+# The CPU-scale reproduction of docs/results/ (issue 7): Chaser2d and Catcher2d x image / image stack / image
+# difference / exact flow / TinyFlowNet flow x 3 seeds, 32,768 frames each (32 PPO updates; the paper's Fig. 5
+# runs are 610x longer), 30 runs. On a 2-core machine, one run at a time takes ~1.5 h (TinyFlowNet runs are the
+# slow ones: one net forward per env step):
+#   flowrl-train -m experiment=cpu_repro                                                   # one run after another
+#   flowrl-train -m experiment=cpu_repro hydra/launcher=joblib hydra.launcher.n_jobs=2    # two at a time
+#   flowrl-plot sweep_dir=multirun/cpu_repro out=docs/results
+# input=flow needs the shipped TinyFlowNets of both tasks (flowrl/checkpoints/). Relaunching continues unfinished runs.
+total_frames: 32768
+eval:
+  episodes: 0             # the curves are the training episodes' scores (8 episodes per 2048 frames)
+checkpoint_every_frames: 16384
+resume: true
+
+hydra:
+  mode: MULTIRUN
+  sweep:
+    dir: multirun/cpu_repro
+  sweeper:
+    params:
+      env: chaser2d,catcher2d
+      input: image,stack,diff,flow_gt,flow
+      seed: range(3)
