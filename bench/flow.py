@@ -3,10 +3,13 @@
 Variants: float32; channels_last; bf16 autocast (plain and channels_last); torch.compile of float32 and of bf16
 channels_last, the latter also with inductor freezing (dynamo is reset before each variant so recompile limits of
 one cannot leak into the next).
-Accuracy of each fast variant: ‖f_fast − f_32‖ / ‖f_32‖ against eager float32 on a fixed batch of random pairs.
+Accuracy of each fast variant: ‖f_fast − f_32‖ / ‖f_32‖ against eager float32 on a fixed batch of random pairs;
+with ``--checkpoint`` and ``--dataset``, also each variant's EPE (all and moving pixels) on the dataset's held-out
+pairs and its relative change from float32's EPE (issue target: within 1%).
 FLOPs per pair are counted from the layer shapes (2 FLOPs per multiply-add; spec/agent.md §2).
 
     MUJOCO_GL=egl python bench/flow.py                      # full table, writes bench/results/flow.json
+    python bench/flow.py --checkpoint flowrl/checkpoints/chaser2d.pt --dataset data/flow/chaser2d_gt.h5
     python bench/flow.py --batches 8 --threads 1 --repeats 3   # a quick look
 """
 
@@ -24,6 +27,8 @@ from pathlib import Path
 
 import torch
 
+from flowrl.flow.dataset import load_pairs
+from flowrl.flow.losses import flow_metrics
 from flowrl.modules import TinyFlowNet, flow_net_input, load_tinyflownet
 
 EXPECTED_GFLOP_2D = 0.93  # guides/perf_cpu.md
@@ -125,6 +130,21 @@ def relative_errors(net: TinyFlowNet, variants: list[str], batch: int, seed: int
     return errors
 
 
+def validation_epe(net: TinyFlowNet, variants: list[str], dataset: Path, batch: int = 50) -> dict[str, dict]:
+    """Each variant's EPE on the held-out pairs of ``dataset``, and its relative change from float32's EPE."""
+    data = load_pairs(dataset, expected_task=None, split="val")
+    results = {}
+    for variant in ["fp32", *[v for v in variants if v != "fp32"]]:
+        torch._dynamo.reset()
+        run = make_runner(net, variant)
+        flows = [run(prepare(data.pairs[i:i + batch].float().div_(255), variant)) for i in range(0, len(data), batch)]
+        results[variant] = flow_metrics(torch.cat(flows), data.flow)
+    for variant, metrics in results.items():
+        for key in ("epe", "epe_moving"):
+            metrics[f"{key}_rel_change_vs_fp32"] = abs(metrics[key] / results["fp32"][key] - 1)
+    return results
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batches", type=int, nargs="+", default=[1, 8, 16, 64])
@@ -136,6 +156,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--in-channels", type=int, default=6, choices=[6, 12], help="6: 2D tasks, 12: 3D tasks")
     p.add_argument("--variant", default="code", choices=["code", "paper"], help="TinyFlowNet architecture variant")
     p.add_argument("--checkpoint", type=Path, default=None, help="a save_tinyflownet file (default: random init)")
+    p.add_argument("--dataset", type=Path, default=None, help="with --checkpoint: EPE of each variant on its val split")
     p.add_argument("--seed", type=int, default=0, help="seed of the random weights and of the input pairs")
     p.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "flow.json")
     return p.parse_args(argv)
@@ -181,6 +202,13 @@ def main(argv=None) -> dict:
     for variant, err in errors.items():
         print(f"  {variant:<22} {err:.2e} {'safe' if err <= MAX_SAFE_REL_ERROR else 'UNSAFE'}")
 
+    epes = validation_epe(net, args.variants, args.dataset) if args.checkpoint and args.dataset else {}
+    if epes:
+        print(f"\nEPE on the held-out pairs of {args.dataset} (px; relative change from float32):")
+        for variant, m in epes.items():
+            print(f"  {variant:<22} all {m['epe']:.4f} ({m['epe_rel_change_vs_fp32']:.2%})  moving "
+                  f"{m['epe_moving']:.4f} ({m['epe_moving_rel_change_vs_fp32']:.2%})  zero-flow moving "
+                  f"{m['epe_zero_moving']:.4f}")
     safe = {"fp32"} | {v for v, e in errors.items() if e <= MAX_SAFE_REL_ERROR}
     at_rl = [r for r in rows if r["batch"] == RL_BATCH and r["variant"] in safe]
     best = max(at_rl, key=lambda r: r["pairs_per_s_median"]) if at_rl else None
@@ -203,6 +231,7 @@ def main(argv=None) -> dict:
         "settings": {k: getattr(args, k) for k in ("batches", "threads", "variants", "repeats", "seconds", "warmup")},
         "gflop_per_pair": flops / 1e9, "expected_gflop_per_pair_2d": EXPECTED_GFLOP_2D,
         "relative_error_vs_fp32": errors, "max_safe_relative_error": MAX_SAFE_REL_ERROR,
+        "validation_epe": epes, "dataset": str(args.dataset) if args.dataset else None,
         "fastest_safe_at_rl_batch": best, "fastest_safe_at_rl_batch_by_cpu_rate": best_cpu, "rows": rows,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)

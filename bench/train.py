@@ -2,28 +2,36 @@
 
 Both sides train the same task with the same batch layout and PPO settings (spec/agent.md §4.1: 8 envs x 128
 steps, minibatch 256, 2 epochs, lr 1e-4, clip 0.2 with value clip 0.2, no entropy term, vf weight 0.5, grad-norm
-0.5, gamma 0.99, lambda 0.95, CPU):
+0.5, gamma 0.99, lambda 0.95, CPU) and render the same frames the same way:
 
-* ``flowrl``: ``flowrl.train.train`` on the composed ``train`` config (``env=chaser2d input=image``, no evaluation,
-  CSV logger): one batched env of 8 instances in this process, TorchRL's Collector, GAE and ClipPPOLoss.
-* ``sb3``: stable-baselines3 ``PPO("MultiInputPolicy")`` on 8 ``gymnasium.make("flowrl/Chaser2d-v0")`` in a
-  ``DummyVecEnv`` (one process, like flowrl's batched env) behind ``VecNormalize`` of the state and the reward
-  (flowrl's StateNorm and ReturnScaling). SB3's ``CnnPolicy`` needs a Box image observation; ``MultiInputPolicy``
-  runs the same ``NatureCNN`` on the pixels and concatenates the state. Its nets are sized like flowrl's
-  (``cnn_output_dim=64``, one 64-unit tanh layer per head), so both sides do the same convolutions.
-  ``sb3_default`` keeps SB3's defaults (``cnn_output_dim=256``, ``[64, 64]`` heads), ``sb3_cnn`` is ``CnnPolicy``
-  on the pixels alone, ``sb3_subproc`` puts each env in its own process (``SubprocVecEnv``).
+* ``base``: flowrl as ``flowrl-train env=chaser2d input=image`` runs it: ``flowrl.train.train`` on the composed
+  ``train`` config with its defaults (``model.precision=auto``, ``ppo.values_from_rollout=true``; only evaluation,
+  checkpoints and the logger are switched off or to CSV), and ``LP_NUM_THREADS`` set from ``gl_threads`` as
+  ``flowrl-train``'s ``main()`` sets it (``train()`` alone does not, so this script puts it in the run's
+  environment). One batched env of 8 instances in this process, TorchRL's Collector, GAE and ClipPPOLoss.
+* ``sb3``: stable-baselines3 ``PPO("MultiInputPolicy")`` on 8 ``gymnasium.make("flowrl/Chaser2d-v0")`` with the
+  env keyword arguments of the same composed config (``env.frame_gap``, ``env.kwargs``, ``input.env_kwargs``) and
+  the same ``LP_NUM_THREADS``, in a ``DummyVecEnv`` (one process, like flowrl's batched env) behind ``VecNormalize``
+  of the state and the reward (flowrl's StateNorm and ReturnScaling). SB3's ``CnnPolicy`` needs a Box image
+  observation; ``MultiInputPolicy`` runs the same ``NatureCNN`` on the pixels and concatenates the state. Its nets
+  are sized like flowrl's (``cnn_output_dim=64``, one 64-unit tanh layer per head), so both sides do the same
+  convolutions.
+
+Variants (``--variants``; what each runs: ``VARIANTS``) change one thing each, in the run's subprocess only:
+flowrl config overrides (``code_path`` is the pre-speed-up path: ``model.precision=float32
+ppo.values_from_rollout=false gl_threads=null``; ``float32``, ``critic_gae`` and ``gl_default`` undo one speed-up
+each), renderer/env patches (``low_poly``, ``parallel_env``) and SB3 setups (``sb3_gl_default``, ``sb3_default``,
+``sb3_cnn``, ``sb3_subproc``). Each flowrl row is compared with the SB3 run that renders like it
+(``SB3_OPPONENT``) and with ``base``. The trunk's single-image path and minibatches without ``next`` have no
+switch, so ``code_path`` keeps them: base / code_path is what the configurable speed-ups buy.
 
 Frames/s exclude start-up: every run is a fresh subprocess, each PPO iteration (collect 1024 frames, advantages,
 2 epochs of updates, logging) is time-stamped as it ends, and the rate is taken from the end of the first iteration
-to the end of the last. Runs are interleaved repeat by repeat (flowrl, sb3, variants, then the next repeat) and
+to the end of the last. Runs are interleaved repeat by repeat (base, sb3, variants, then the next repeat) and
 ratios are taken within a repeat, so a shared, noisy machine affects both sides of a ratio alike; the table shows
-median [min-max] over repeats. Timings are reported, never asserted.
-
-Variants of flowrl (``--variants``) monkeypatch one proposed change each, in the subprocess only (what each
-changes and where it would go in the library: ``VARIANTS``). ``--profile`` runs one flowrl and one SB3 training
-under cProfile and splits the time into env step (physics, render, TorchRL overhead), policy inference during
-collection, GAE, loss forward, backward, optimiser and the rest.
+median [min-max] over repeats. Timings are reported, never asserted. ``--profile`` runs trainings under cProfile
+and splits the time into env step (physics, render, TorchRL overhead), policy inference during collection, GAE
+(its critic passes and its recursion), loss forward, backward, optimiser and the rest.
 
 Run: ``MUJOCO_GL=egl python bench/train.py [--frames 5120] [--repeats 3] [--threads 1 2] [--variants ...]
 [--profile] [--out PATH]``.
@@ -48,6 +56,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
+from _common import positive_int, write_json  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "train.json"
 TASK, GYM_ID = "chaser2d", "flowrl/Chaser2d-v0"
@@ -60,46 +72,67 @@ SB3_PPO_KWARGS = dict(n_steps=STEPS_PER_ENV, batch_size=BATCH_SIZE, n_epochs=EPO
 SB3_MATCHED_NETS = dict(net_arch=dict(pi=[64], vf=[64]), features_extractor_kwargs=dict(cnn_output_dim=64))
 FLOWRL_OVERRIDES = [f"env={TASK}", "input=image", "eval.episodes=0", "logger=csv",
                     "checkpoint_every_frames=100000000"]  # one checkpoint, at the end (after the last time stamp)
+CODE_PATH = ("model.precision=float32", "ppo.values_from_rollout=false", "gl_threads=null")
+"""The pre-speed-up path, by config only: the code's float32 CNN, GAE re-running the critic, Mesa's GL threads."""
+
+
+class Variant(NamedTuple):
+    system: str  # "flowrl" or "sb3"
+    description: str
+    overrides: tuple[str, ...] = ()  # on top of FLOWRL_OVERRIDES; for SB3 they set its env kwargs and gl_threads
+    patches: tuple[str, ...] = ()  # renderer/env patches applied in the subprocess (PATCHES)
+
 
 VARIANTS = {
-    # name: (system, what it changes, environment variables of the subprocess)
-    "base": ("flowrl", "flowrl as it is", {}),
-    "lp0": ("flowrl", "LP_NUM_THREADS=0: Mesa llvmpipe rasterises in the calling thread, no worker threads",
-            {"LP_NUM_THREADS": "0"}),
-    "value_in_rollout": ("flowrl", "the collection policy also runs the value head (the trunk output is already "
-                         "there); GAE takes V(s') from the next row's V(s) and calls the critic only on rows whose "
-                         "next observation is not the next row's (episode ends, last step)", {}),
-    "bf16_cnn": ("flowrl", "NatureCNN under CPU bf16 autocast with channels_last weights and input; features "
-                 "cast back to float32 (heads, log-probs and losses stay float32)", {}),
-    "channels_last": ("flowrl", "NatureCNN with channels_last weights and input, float32", {}),
-    "lean_data": ("flowrl", "trunk: one uint8 image cast then scaled in place, no torch.cat of one tensor (and "
-                  "reordered to channels_last as uint8 where the CNN wants it); minibatches gathered without "
-                  "'next'", {}),
-    "parallel_env": ("flowrl", "the 8 instances as ParallelEnv(2) of 4-instance batched envs (two rendering "
-                     "processes; the transforms stay on the outer env)", {}),
-    "all": ("flowrl", "value_in_rollout + bf16_cnn + lean_data + lp0", {"LP_NUM_THREADS": "0"}),
-    "all_parallel": ("flowrl", "all + parallel_env", {"LP_NUM_THREADS": "0"}),
-    "low_poly": ("flowrl", "MuJoCo built-in meshes at 12 slices x 8 stacks instead of 28 x 16 (changes ~20% of "
-                 "the pixels, mostly by a few levels: an image change, not a free speed-up)", {}),
-    "all_low_poly": ("flowrl", "all + low_poly (compared with sb3_lp0, which keeps 28 x 16)", {"LP_NUM_THREADS": "0"}),
-    "sb3": ("sb3", "SB3 MultiInputPolicy, nets sized like flowrl's, DummyVecEnv", {}),
-    "sb3_lp0": ("sb3", "sb3 with LP_NUM_THREADS=0 (the same rendering change, for a fair 'all' ratio)",
-                {"LP_NUM_THREADS": "0"}),
-    "sb3_default": ("sb3", "SB3 MultiInputPolicy with SB3's default nets (cnn_output_dim 256, [64, 64] heads)", {}),
-    "sb3_cnn": ("sb3", "SB3 CnnPolicy (SB3 defaults) on the pixels alone (state dropped)", {}),
-    "sb3_subproc": ("sb3", "sb3 with SubprocVecEnv (one process per env) and LP_NUM_THREADS=0 (the opponent of "
-                    "all_parallel)", {"LP_NUM_THREADS": "0"}),
+    "base": Variant("flowrl", "flowrl as `flowrl-train env=chaser2d input=image` runs it: config defaults "
+                    "(model.precision=auto: bf16 CNN where the CPU has native bf16; ppo.values_from_rollout=true; "
+                    "single-image trunk path and minibatches without 'next', always on) and LP_NUM_THREADS from "
+                    "gl_threads (0: Mesa llvmpipe rasterises in the calling thread)"),
+    "code_path": Variant("flowrl", "the pre-speed-up path by config: " + " ".join(CODE_PATH) + " (float32 CNN, GAE "
+                         "re-runs the critic on the rollout and 'next', LP_NUM_THREADS unset); the always-on "
+                         "trunk and minibatch changes stay", CODE_PATH),
+    "float32": Variant("flowrl", "base with model.precision=float32 (the code's CNN arithmetic)",
+                       ("model.precision=float32",)),
+    "critic_gae": Variant("flowrl", "base with ppo.values_from_rollout=false (GAE's two critic passes)",
+                          ("ppo.values_from_rollout=false",)),
+    "gl_default": Variant("flowrl", "base with gl_threads=null (LP_NUM_THREADS unset: Mesa's worker threads)",
+                          ("gl_threads=null",)),
+    "parallel_env": Variant("flowrl", "base with the 8 instances as ParallelEnv(2) of 4-instance batched envs (two "
+                            "rendering processes; the transforms stay on the outer env)", patches=("parallel_env",)),
+    "low_poly": Variant("flowrl", "base with MuJoCo built-in meshes at 12 slices x 8 stacks instead of 28 x 16 "
+                        "(changes ~20% of the pixels, mostly by a few levels: an image change, not a free "
+                        "speed-up; its sb3 opponent keeps 28 x 16)", patches=("low_poly",)),
+    "sb3": Variant("sb3", "SB3 MultiInputPolicy, nets sized like flowrl's, DummyVecEnv, rendering like base (same "
+                   "gymnasium registration, env kwargs and LP_NUM_THREADS)"),
+    "sb3_gl_default": Variant("sb3", "sb3 with gl_threads=null (LP_NUM_THREADS unset; the opponent of code_path and "
+                              "gl_default)", ("gl_threads=null",)),
+    "sb3_default": Variant("sb3", "sb3 with SB3's default nets (cnn_output_dim 256, [64, 64] heads)"),
+    "sb3_cnn": Variant("sb3", "SB3 CnnPolicy (SB3 defaults) on the pixels alone (state dropped), rendering as sb3"),
+    "sb3_subproc": Variant("sb3", "sb3 with SubprocVecEnv (one process per env; the opponent of parallel_env)"),
 }
-PATCHES = {"value_in_rollout": ("value_in_rollout",), "bf16_cnn": ("bf16_cnn",), "channels_last": ("channels_last",),
-           "lean_data": ("lean_data",), "parallel_env": ("parallel_env",), "low_poly": ("low_poly",),
-           "all_low_poly": ("value_in_rollout", "bf16_cnn", "lean_data", "low_poly"),
-           "all": ("value_in_rollout", "bf16_cnn", "lean_data"),
-           "all_parallel": ("value_in_rollout", "bf16_cnn", "lean_data", "parallel_env")}
+PATCHES = ("parallel_env", "low_poly")
 PARALLEL_WORKERS = 2
 LOW_POLY = (12, 8)
 """(numslices, numstacks) of the low_poly variant; MuJoCo's defaults are (28, 16)."""
-SB3_OPPONENT = {"all": "sb3_lp0", "all_low_poly": "sb3_lp0", "all_parallel": "sb3_subproc"}
+SB3_OPPONENT = {"code_path": "sb3_gl_default", "gl_default": "sb3_gl_default", "parallel_env": "sb3_subproc"}
 """The SB3 run a flowrl variant is compared with (same rendering settings, same process layout); default sb3."""
+SB3_MATCHED = ("sb3", "sb3_gl_default", "sb3_subproc")
+"""SB3 variants whose nets are sized like flowrl's (SB3_MATCHED_NETS)."""
+
+
+def compose_train_config(overrides=()):
+    """flowrl's ``train`` config composed as ``flowrl-train`` composes it, with FLOWRL_OVERRIDES + ``overrides``."""
+    from hydra import compose, initialize_config_dir
+
+    import flowrl.config
+
+    with initialize_config_dir(config_dir=str(flowrl.config.CONFIG_DIR), version_base="1.3"):
+        return compose("train", overrides=[*FLOWRL_OVERRIDES, *overrides])
+
+
+def gl_environment(cfg) -> dict[str, str]:
+    """The LP_NUM_THREADS that ``flowrl-train``'s main() sets from ``gl_threads`` (none where it is null)."""
+    return {} if cfg.gl_threads is None else {"LP_NUM_THREADS": str(cfg.gl_threads)}
 
 
 # ====================================================================== in the subprocess: time stamps
@@ -141,126 +174,25 @@ class Stamps:
                 "iteration_s": [b - a for a, b in zip(self.wall, self.wall[1:])]}
 
 
-# ====================================================================== flowrl patches (proposed changes)
-def _patch_value_in_rollout(report: dict, check: bool) -> None:
-    """Collect V(s) with the action and reuse it for GAE (saves the GAE's two critic passes over the rollout)."""
-    import torch
-    from tensordict.nn import TensorDictSequential
-    from torchrl.objectives.value import GAE
-
-    import flowrl.train as flowrl_train
-    from flowrl import keys
-
-    agents = []
-    build_agent, collector_class, make_gae = flowrl_train.build_agent, flowrl_train.Collector, flowrl_train.make_gae
-
-    def patched_build_agent(cfg, env):
-        agents.append(build_agent(cfg, env))
-        return agents[-1]
-
-    def patched_collector(env, policy, **kwargs):
-        return collector_class(env, TensorDictSequential(policy, agents[-1].value_head), **kwargs)
-
-    def patched_make_gae(critic, *, gamma, lmbda, bootstrap_truncation):
-        reference = make_gae(critic, gamma=gamma, lmbda=lmbda, bootstrap_truncation=bootstrap_truncation)
-        gae = GAE(gamma=gamma, lmbda=lmbda, value_network=None, average_gae=False)
-        gae.set_keys(**{k: getattr(reference.tensor_keys, k)
-                        for k in ("advantage", "value_target", "value", "done", "terminated")})
-
-        def gae_from_rollout_values(data):
-            value = data.get(keys.STATE_VALUE)  # [*B, T, 1], written by the collection policy
-            # V(s'_t) = V(s_{t+1}) unless the env was reset in between (done) or t is the last step
-            fresh = data.get(("next", keys.DONE)).squeeze(-1).clone()
-            fresh[..., -1] = True
-            next_value = torch.empty_like(value)
-            next_value[..., :-1, :] = value[..., 1:, :]
-            rows = data.get("next")[fresh].select(*critic.in_keys)
-            next_value[fresh] = critic(rows).get(keys.STATE_VALUE)
-            data.set(("next", keys.STATE_VALUE), next_value)
-            if check and "max_abs_advantage_diff" not in report:  # once: against the library's GAE, same rollout
-                expected = reference(data.exclude(keys.STATE_VALUE, ("next", keys.STATE_VALUE)).clone())
-                diff = gae(data.clone())[keys.ADVANTAGE] - expected[keys.ADVANTAGE]
-                report["max_abs_advantage_diff"] = diff.abs().max().item()
-                report["max_abs_advantage"] = expected[keys.ADVANTAGE].abs().max().item()
-            return gae(data)
-
-        return gae_from_rollout_values
-
-    flowrl_train.build_agent, flowrl_train.Collector = patched_build_agent, patched_collector
-    flowrl_train.make_gae = patched_make_gae
-
-
-def _patch_cnn(report: dict, bf16: bool, check: bool) -> None:
-    """NatureCNN.forward with channels_last weights and input, and optionally under CPU bf16 autocast."""
-    import torch
-
-    from flowrl.modules.nature_cnn import NatureCNN
-
-    original = NatureCNN.forward
-    NatureCNN._bench_wants_channels_last = True  # read by the lean_data trunk patch
-
-    def forward(self, x):
-        if not getattr(self, "_bench_channels_last", False):
-            self.convs.to(memory_format=torch.channels_last)  # in place: the optimiser keeps the same Parameters
-            self._bench_channels_last = True
-        x = x.contiguous(memory_format=torch.channels_last)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            y = original(self, x)
-        if check and bf16 and "max_rel_feature_diff_bf16" not in report:  # once: against float32 on the same input
-            with torch.no_grad():
-                ref, low = original(self, x), y.detach().float()
-            report["max_rel_feature_diff_bf16"] = ((low - ref).abs().max() / ref.abs().max()).item()
-        return y.float()
-
-    NatureCNN.forward = forward
-
-
-def _patch_lean_data(report: dict) -> None:
-    """Fewer copies of the pixels: in the trunk (one uint8 image) and in the minibatch gather."""
-    import torch
-
-    import flowrl.train as flowrl_train
-    from flowrl.modules.trunk import ActorCriticTrunk
-
-    original, minibatches = ActorCriticTrunk.forward, flowrl_train.minibatches
-
-    def forward(self, *inputs):
-        if self.flow_net is not None or len(self.image_scales) != 1 or inputs[0].dtype != torch.uint8:
-            return original(self, *inputs)
-        image, states = inputs[0], inputs[1:]
-        batch = image.shape[:-3]
-        image = image.reshape(-1, *image.shape[-3:])
-        if getattr(self.perception, "_bench_wants_channels_last", False):
-            image = image.contiguous(memory_format=torch.channels_last)  # reorder 1-byte pixels, not floats
-        x = image.to(torch.float32).mul_(self.image_scales[0])  # a fresh tensor, so scaling in place is safe
-        features = self.perception(x).reshape(*batch, -1)
-        state = torch.tanh(self.state_fc(states[0] if len(states) == 1 else torch.cat(states, dim=-1)))
-        h = torch.cat([features, state], dim=-1)
-        return h if self.middle_fc is None else torch.tanh(self.middle_fc(h))
-
-    def lean_minibatches(data, count, recurrent):
-        # The loss reads only the root (observation, action, old log-prob and value, advantage, target):
-        # gathering "next" (its pixels included) for every minibatch copies twice the data it needs.
-        return minibatches(data.exclude("next"), count, recurrent)
-
-    ActorCriticTrunk.forward, flowrl_train.minibatches = forward, lean_minibatches
-
-
+# ====================================================================== renderer/env patches
 def _patch_low_poly(report: dict) -> None:
-    """Coarser built-in geom meshes: MuJoCo tessellates spheres/capsules/cylinders when the GL context is made."""
-    from flowrl.envs._render import CameraRenderer
+    """Coarser built-in geom meshes, set on the task's model as it is loaded: MuJoCo tessellates spheres, capsules
+    and cylinders from ``vis.quality`` when its GL context is made, and any other renderer reads them there too."""
+    from flowrl.envs.chaser2d import Chaser2dEnv
 
-    ensure = CameraRenderer._ensure
+    load_model = Chaser2dEnv._load_model
+    report["low_poly_models"] = 0  # checked after the run: a patch that never fired would measure base
 
-    def low_poly_ensure(self):
-        if self._renderer is None:
-            self.model.vis.quality.numslices, self.model.vis.quality.numstacks = LOW_POLY
-        return ensure(self)
+    def low_poly_load_model(self):
+        model = load_model(self)
+        model.vis.quality.numslices, model.vis.quality.numstacks = LOW_POLY
+        report["low_poly_models"] += 1
+        return model
 
-    CameraRenderer._ensure = low_poly_ensure
+    Chaser2dEnv._load_model = low_poly_load_model
 
 
-def _patch_parallel_env(report: dict, threads: int) -> None:
+def _patch_parallel_env(threads: int) -> None:
     """The 8 instances as ParallelEnv(2) of 4-instance batched envs: two processes render at once."""
     import functools
 
@@ -274,6 +206,7 @@ def _patch_parallel_env(report: dict, threads: int) -> None:
         workers = PARALLEL_WORKERS if num_envs % PARALLEL_WORKERS == 0 else 1
         per_worker = num_envs // workers
         # Worker w runs instances seed + w * per_worker + i: the seeds of the one-process env, in the same order.
+        # The workers inherit this process's environment, LP_NUM_THREADS included.
         return ParallelEnv(workers, functools.partial(make_env, task, num_envs=per_worker, device=device, **kwargs),
                            create_env_kwargs=[{"seed": seed + w * per_worker} for w in range(workers)],
                            mp_start_method="spawn", num_threads=threads)
@@ -281,34 +214,34 @@ def _patch_parallel_env(report: dict, threads: int) -> None:
     train_env.make_env = parallel_make_env
 
 
-def _apply_patches(names, report: dict, check: bool, threads: int = 1) -> None:
-    """Applies the named patches; ``check`` also compares each against the library's path once (untimed batch)."""
+def _apply_patches(names, report: dict, threads: int = 1) -> None:
     for name in names:
-        if name == "value_in_rollout":
-            _patch_value_in_rollout(report, check)
-        elif name in ("bf16_cnn", "channels_last"):
-            _patch_cnn(report, bf16=name == "bf16_cnn", check=check)
-        elif name == "lean_data":
-            _patch_lean_data(report)
-        elif name == "low_poly":
+        if name == "low_poly":
             _patch_low_poly(report)
         elif name == "parallel_env":
-            _patch_parallel_env(report, threads)
+            _patch_parallel_env(threads)
         else:
-            raise ValueError(f"unknown patch {name!r}; expected one of {sorted(set(sum(PATCHES.values(), ())))}")
+            raise ValueError(f"unknown patch {name!r}; expected one of {list(PATCHES)}")
 
 
 # ====================================================================== in the subprocess: one training run
+def _check_gl_environment(cfg) -> None:
+    """The run's LP_NUM_THREADS must be the one its config asks for (spawn() sets it; Mesa reads it once)."""
+    expected = gl_environment(cfg).get("LP_NUM_THREADS")
+    if os.environ.get("LP_NUM_THREADS") != expected:
+        raise RuntimeError(f"LP_NUM_THREADS is {os.environ.get('LP_NUM_THREADS')!r} but gl_threads asks for "
+                           f"{expected!r}; start runs through spawn()")
+
+
 def run_flowrl(variant: str, frames: int, threads: int, seed: int, profiler: cProfile.Profile | None) -> dict:
     import torch
-    from hydra import compose, initialize_config_dir
 
-    import flowrl.config
     import flowrl.train as flowrl_train
+    from flowrl.modules.trunk import resolve_precision
 
     torch.set_num_threads(threads)
     report: dict = {}
-    _apply_patches(PATCHES.get(variant, ()), report, check=profiler is None, threads=threads)
+    _apply_patches(VARIANTS[variant].patches, report, threads=threads)
     stamps = Stamps()
     log_metrics = flowrl_train.RunLogger.log_metrics
 
@@ -317,26 +250,39 @@ def run_flowrl(variant: str, frames: int, threads: int, seed: int, profiler: cPr
         stamps.stamp()
 
     flowrl_train.RunLogger.log_metrics = stamped_log_metrics
-    with initialize_config_dir(config_dir=str(flowrl.config.CONFIG_DIR), version_base="1.3"):
-        cfg = compose("train", overrides=[*FLOWRL_OVERRIDES, f"total_frames={frames}", f"seed={seed}",
-                                          f"threads={threads}"])
+    cfg = compose_train_config([*VARIANTS[variant].overrides, f"total_frames={frames}", f"seed={seed}",
+                                f"threads={threads}"])
+    _check_gl_environment(cfg)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out_dir, _profiling(profiler):
         metrics = flowrl_train.train(cfg, out_dir, progress=False)
+    if report.get("low_poly_models") == 0:
+        raise RuntimeError(f"low_poly changed nothing: no {TASK} model was loaded through Chaser2dEnv._load_model, "
+                           "so the run would measure base under another name")
     return {**stamps.summary(started), "wall_s": time.perf_counter() - started, **report,
-            "final_metrics": metrics}
+            "precision": resolve_precision(cfg.model.precision, cfg.device),
+            "values_from_rollout": bool(cfg.ppo.values_from_rollout),
+            "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"), "final_metrics": metrics}
 
 
 def run_sb3(variant: str, frames: int, threads: int, seed: int, profiler: cProfile.Profile | None) -> dict:
     import gymnasium
     import torch
+    from omegaconf import OmegaConf
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-    import flowrl.envs.gymnasium_adapter  # noqa: F401  (registers flowrl/<Task>-v0)
+    from flowrl.envs.gymnasium_adapter import gymnasium_id  # (importing it registers flowrl/<Task>-v0)
 
     torch.set_num_threads(threads)
+    cfg = compose_train_config(VARIANTS[variant].overrides)
+    _check_gl_environment(cfg)
+    if gymnasium_id(cfg.env.name) != GYM_ID:
+        raise RuntimeError(f"the composed config trains {cfg.env.name!r}, not {GYM_ID}")
+    # The keyword arguments flowrl.train.build_env gives make_env, so both sides build the same task
+    env_kwargs = {"frame_gap": cfg.env.frame_gap, **OmegaConf.to_container(cfg.env.kwargs, resolve=True),
+                  **OmegaConf.to_container(cfg.input.env_kwargs, resolve=True)}
     stamps = Stamps()
 
     class StampIterations(BaseCallback):
@@ -363,7 +309,7 @@ def run_sb3(variant: str, frames: int, threads: int, seed: int, profiler: cProfi
         def thunk():
             import flowrl.envs.gymnasium_adapter  # noqa: F401  (again: SubprocVecEnv workers are fresh interpreters)
 
-            env = gymnasium.make(GYM_ID, seed=seed + i)
+            env = gymnasium.make(GYM_ID, seed=seed + i, **env_kwargs)  # instance i seeded seed + i, as flowrl's
             return gymnasium.wrappers.TransformObservation(env, lambda o: o["pixels"], env.observation_space["pixels"]) \
                 if pixels_only else env
         return thunk
@@ -374,7 +320,7 @@ def run_sb3(variant: str, frames: int, threads: int, seed: int, profiler: cProfi
     venv = VecNormalize(venv, norm_obs=not pixels_only, norm_reward=True, norm_obs_keys=None if pixels_only else
                         ["state"], clip_obs=10.0, clip_reward=10.0, gamma=SB3_PPO_KWARGS["gamma"])
     policy = "CnnPolicy" if pixels_only else "MultiInputPolicy"
-    policy_kwargs = SB3_MATCHED_NETS if variant in ("sb3", "sb3_lp0", "sb3_subproc") else None
+    policy_kwargs = SB3_MATCHED_NETS if variant in SB3_MATCHED else None
     model = PPO(policy, venv, seed=seed, policy_kwargs=policy_kwargs, **SB3_PPO_KWARGS)
     try:
         with _profiling(profiler):
@@ -382,7 +328,8 @@ def run_sb3(variant: str, frames: int, threads: int, seed: int, profiler: cProfi
     finally:
         venv.close()
     params = sum(p.numel() for p in model.policy.parameters())
-    return {**stamps.summary(started), "wall_s": time.perf_counter() - started, "parameters": params}
+    return {**stamps.summary(started), "wall_s": time.perf_counter() - started, "parameters": params,
+            "env_kwargs": env_kwargs, "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS")}
 
 
 @contextlib.contextmanager
@@ -398,7 +345,7 @@ def _profiling(profiler: cProfile.Profile | None):
 
 
 def child_main(spec: dict) -> dict:
-    system = VARIANTS[spec["variant"]][0]
+    system = VARIANTS[spec["variant"]].system
     profiler = cProfile.Profile() if spec.get("profile") else None
     run = run_flowrl if system == "flowrl" else run_sb3
     result = run(spec["variant"], spec["frames"], spec["threads"], spec["seed"], profiler)
@@ -419,6 +366,18 @@ def _cumulative(stats: dict, function) -> float:
     return 0.0 if entry is None else entry[3]
 
 
+RENDER_FILES = ("_render.py", "_raster2d.py")
+"""flowrl.envs' renderer modules (MuJoCo's OpenGL path and, where a task has it, the OpenGL-free 2D one)."""
+
+
+def _render_time(stats: dict) -> float:
+    """Inclusive time in the renderer modules, counted where the env calls into them (calls between their own
+    functions are nested, so not counted twice), whichever renderer the env uses."""
+    return sum(ct for (file, _, _), (*_, callers) in stats.items() if Path(file).name in RENDER_FILES
+               for (caller_file, _, _), (_, _, _, ct) in callers.items()
+               if Path(caller_file).name not in RENDER_FILES)
+
+
 def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
     """Splits the profiled run into the costs the issue names; inclusive times, nested ones subtracted."""
     import torch
@@ -432,18 +391,26 @@ def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
         from torchrl.envs import EnvBase
         from torchrl.objectives.value import GAE
 
-        from flowrl.envs._base import FlowMujocoEnv
-        from flowrl.envs._render import CameraRenderer
         from flowrl.envs.chaser2d import Chaser2dEnv
         from flowrl.ppo_loss import CodeClipPPOLoss
+        from flowrl.rollout_gae import RolloutValueGAE
 
         total = cum(flowrl_train.train)
         env = cum(EnvBase.step_and_maybe_reset)
-        render = cum(CameraRenderer.render)
+        render = _render_time(stats)
         physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._robot_state)
         rollout = cum(Collector.rollout)
-        gae = cum(GAE.forward)
-        gae = max(gae, sum(v[3] for k, v in stats.items() if k[2] == "gae_from_rollout_values"))
+        # GAE: RolloutValueGAE (values_from_rollout) runs the critic on the 'next' rows no row holds, then GAE's
+        # recursion without a value network; make_gae's GAE runs the critic over the rollout and 'next' itself.
+        recursion = sum(v[3] for k, v in stats.items()
+                        if k[2] in ("vec_generalized_advantage_estimate", "generalized_advantage_estimate"))
+        rollout_gae = cum(RolloutValueGAE.__call__)
+        if rollout_gae > 0:
+            gae, critic_name = rollout_gae, "GAE: critic on the episode-end and last-step rows of 'next'"
+            policy_name = "policy + value head during collection (+ collector bookkeeping)"
+        else:
+            gae, critic_name = cum(GAE.forward), "GAE: two critic passes (rollout and 'next')"
+            policy_name = "policy inference during collection (+ collector bookkeeping)"
         loss_fwd = cum(CodeClipPPOLoss.forward)
         optimizer = cum(torch.optim.Adam.step) + cum(torch.nn.utils.clip_grad_norm_) + cum(
             torch.optim.Optimizer.zero_grad)
@@ -451,29 +418,30 @@ def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
         buckets = {"env: render": render, "env: physics + task logic": physics,
                    "env: TorchRL/tensordict overhead (transforms, specs, base _step/_output glue)":
                        env - render - physics,
-                   "policy inference during collection (+ collector bookkeeping)": rollout - env,
-                   "GAE (critic passes + recursion)": gae, "loss forward": loss_fwd, "backward": backward,
-                   "optimiser (Adam, grad clip, zero_grad)": optimizer, "minibatch gather": minibatch}
-        _ = FlowMujocoEnv
+                   policy_name: rollout - env, critic_name: gae - recursion, "GAE: advantage recursion": recursion,
+                   "loss forward": loss_fwd, "backward": backward,
+                   "optimiser (Adam, grad clip, zero_grad)": optimizer, "minibatch gather (without 'next')": minibatch}
     else:
         from stable_baselines3 import PPO
         from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-        from stable_baselines3.common.vec_env import VecEnv
+        from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-        from flowrl.envs._render import CameraRenderer
         from flowrl.envs.chaser2d import Chaser2dEnv
 
         total = cum(OnPolicyAlgorithm.learn)
-        env = cum(VecEnv.step)
-        render = cum(CameraRenderer.render)
+        step = cum(VecEnv.step)
+        # learn() starts with a reset of the 8 envs, outside the rollouts; it renders their first frames (and makes
+        # what their renderers make on first use), so it belongs to the env buckets, not to "other"
+        env = step + cum(VecNormalize.reset)
+        render = _render_time(stats)
         physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._robot_state)
         rollout = cum(OnPolicyAlgorithm.collect_rollouts)
         train = cum(PPO.train)
         optimizer = cum(torch.optim.Adam.step) + cum(torch.nn.utils.clip_grad_norm_) + cum(
             torch.optim.Optimizer.zero_grad)
         buckets = {"env: render": render, "env: physics + task logic": physics,
-                   "env: gymnasium/VecEnv/TorchRL overhead": env - render - physics,
-                   "policy inference during collection (+ buffer, GAE)": rollout - env,
+                   "env: gymnasium/VecEnv/TorchRL overhead (steps and the first reset)": env - render - physics,
+                   "policy inference during collection (+ buffer, GAE)": rollout - step,
                    "train: forward, loss and minibatches": train - backward - optimizer, "backward": backward,
                    "optimiser (Adam, grad clip, zero_grad)": optimizer}
     buckets["logging, setup and other"] = total - sum(buckets.values())
@@ -491,15 +459,23 @@ def top_own_time(profiler: cProfile.Profile, top: int = 15) -> list[dict]:
 # ====================================================================== in the parent: orchestration
 def spawn(spec: dict, timeout: float) -> dict:
     """Runs one measurement in a fresh interpreter (clean GL, threads and allocator state); returns its JSON."""
-    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}  # only the variants that name it get it
-    env |= {**VARIANTS[spec["variant"]][2], "PYTHONWARNINGS": "ignore"}
+    # LP_NUM_THREADS as the variant's config says (flowrl-train's main() sets it from gl_threads), never the
+    # caller's: Mesa reads it once, when the first GL context is made, so it goes into the new process's environment.
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    env |= gl_environment(compose_train_config(VARIANTS[spec["variant"]].overrides))
     load = os.getloadavg()[0]
     proc = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec)], capture_output=True, text=True,
                           env=env, timeout=timeout)
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0 or not lines:
         raise RuntimeError(f"run {spec} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
-    return {**spec, "loadavg_1min_at_start": load, **json.loads(lines[-1])}
+    return {**spec, "loadavg_1min_at_start": load, **json.loads(lines[-1]), "warnings": _warnings(proc.stderr)}
+
+
+def _warnings(stderr: str, limit: int = 20) -> list[str]:
+    """The distinct warning lines a run printed (kept in its record, so oddities are not lost with stderr)."""
+    found = dict.fromkeys(line.strip() for line in stderr.splitlines() if "Warning" in line)
+    return list(found)[:limit]
 
 
 def _spread(values) -> dict:
@@ -520,14 +496,13 @@ def summarise(runs: list[dict]) -> list[dict]:
         sb3 = [find(SB3_OPPONENT.get(variant, "sb3"), threads, r["repeat"]) for r in mine]
         base = [find("base", threads, r["repeat"]) for r in mine]
         rows.append({
-            "variant": variant, "system": VARIANTS[variant][0], "threads": threads, "repeats": len(mine),
-            "description": VARIANTS[variant][1], "fps": _spread([r["fps"] for r in mine]),
+            "variant": variant, "system": VARIANTS[variant].system, "threads": threads, "repeats": len(mine),
+            "description": VARIANTS[variant].description, "fps": _spread([r["fps"] for r in mine]),
             "fps_per_cpu_s": _spread([r["fps_per_cpu_s"] for r in mine]),
             "ratio_vs_sb3": _spread([r["fps"] / s["fps"] for r, s in zip(mine, sb3) if s]),
             "ratio_vs_flowrl_base": _spread([r["fps"] / b["fps"] for r, b in zip(mine, base) if b]),
             "loadavg_1min": _spread([r["loadavg_1min_at_start"] for r in mine]),
-            **{k: mine[0][k] for k in ("max_abs_advantage_diff", "max_abs_advantage", "max_rel_feature_diff_bf16")
-               if k in mine[0]}})
+            **({"sb3_opponent": SB3_OPPONENT.get(variant, "sb3")} if VARIANTS[variant].system == "flowrl" else {})})
     return rows
 
 
@@ -567,6 +542,9 @@ def _metadata(args: argparse.Namespace) -> dict:
     import torch
     import torchrl
 
+    from flowrl.modules.trunk import resolve_precision
+
+    defaults = compose_train_config()
     try:
         sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                              cwd=Path(__file__).parent, check=True).stdout.strip()
@@ -581,40 +559,30 @@ def _metadata(args: argparse.Namespace) -> dict:
             "tensordict": importlib.metadata.version("tensordict"), "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
             "flowrl_overrides": FLOWRL_OVERRIDES, "sb3_ppo_kwargs": SB3_PPO_KWARGS,
             "sb3_matched_policy_kwargs": SB3_MATCHED_NETS,
+            "variant_overrides": {k: list(v.overrides) for k, v in VARIANTS.items() if v.overrides},
+            "model_precision_default": defaults.model.precision,
+            "model_precision_auto_resolves_to": resolve_precision("auto", defaults.device),
+            "gl_threads_default": defaults.gl_threads,
             "fps": "timed frames / wall seconds from the end of the first PPO iteration to the end of the last",
             "fps_per_cpu_s": "timed frames / CPU seconds over the same span (all threads of the run's process and "
                              "of its env worker processes)",
             "ratio": "flowrl frames/s / sb3 frames/s of the same repeat and thread count (opponents other than "
                      f"sb3: {SB3_OPPONENT})",
-            "variants": {k: v[1] for k, v in VARIANTS.items()}, "target_ratio_vs_sb3": TARGET_RATIO}
-
-
-def _write_json(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")  # bench/results/*.tmp is git-ignored
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
+            "variants": {k: v.description for k, v in VARIANTS.items()}, "target_ratio_vs_sb3": TARGET_RATIO}
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=_positive_int, default=5 * FRAMES_PER_BATCH,
+    parser.add_argument("--frames", type=positive_int, default=5 * FRAMES_PER_BATCH,
                         help=f"frames per training run (a multiple of {FRAMES_PER_BATCH}; the first batch is untimed)")
-    parser.add_argument("--repeats", type=_positive_int, default=3, help="interleaved repeats of every run")
-    parser.add_argument("--threads", type=_positive_int, nargs="+", default=[1, 2],
+    parser.add_argument("--repeats", type=positive_int, default=3, help="interleaved repeats of every run")
+    parser.add_argument("--threads", type=positive_int, nargs="+", default=[1, 2],
                         help="torch threads for the flowrl-vs-sb3 rows")
-    parser.add_argument("--variants", nargs="*", default=["lp0", "value_in_rollout", "bf16_cnn", "lean_data", "all",
-                                                          "sb3_lp0", "low_poly", "all_low_poly", "sb3_cnn",
-                                                          "sb3_subproc"],
-                        help=f"extra runs per repeat, at --variant-threads; any of {sorted(set(VARIANTS) - {'base', 'sb3'})}")
-    parser.add_argument("--variant-threads", type=_positive_int, default=1, help="torch threads of the variant runs")
+    parser.add_argument("--variants", nargs="*", default=["code_path", "sb3_gl_default", "float32", "critic_gae",
+                                                          "gl_default", "low_poly", "sb3_default", "sb3_cnn"],
+                        help="extra runs per repeat, at --variant-threads (base and sb3 always run); any of "
+                             f"{sorted(VARIANTS)}")
+    parser.add_argument("--variant-threads", type=positive_int, default=1, help="torch threads of the variant runs")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", action="store_true", help="also profile one flowrl and one sb3 run (cProfile)")
     parser.add_argument("--profile-variants", nargs="*", default=["base", "sb3"],
@@ -641,12 +609,10 @@ def main(argv=None) -> dict:
     if args.child:
         print(json.dumps(child_main(json.loads(args.child))))
         return {}
-    plan = []
-    for repeat in range(args.repeats):  # interleaved: each repeat runs everything once, neighbours in time
-        for threads in args.threads:
-            plan += [("base", threads), ("sb3", threads)]
-        plan += [(v, args.variant_threads) for v in args.variants]
-    plan = [(i // (len(plan) // args.repeats), v, t) for i, (v, t) in enumerate(plan)]
+    one_repeat = [(v, t) for t in args.threads for v in ("base", "sb3")]
+    one_repeat = list(dict.fromkeys(one_repeat + [(v, args.variant_threads) for v in args.variants]))  # no doubles
+    # interleaved: each repeat runs everything once, neighbours in time
+    plan = [(repeat, v, t) for repeat in range(args.repeats) for v, t in one_repeat]
     runs = []
     payload = {"metadata": _metadata(args), "rows": [], "runs": runs}
     for k, (repeat, variant, threads) in enumerate(plan):
@@ -656,8 +622,11 @@ def main(argv=None) -> dict:
         runs.append(spawn(spec, args.timeout))
         print(f"{runs[-1]['fps']:.1f} frames/s", file=sys.stderr, flush=True)
         payload["rows"] = summarise(runs)
-        _write_json(args.out, payload)  # partial results survive an interrupted run
+        write_json(args.out, payload)  # partial results survive an interrupted run
     print(format_table(payload["rows"]))
+    warned = dict.fromkeys(w for r in runs for w in r["warnings"])
+    if warned:
+        print(f"warnings printed by the runs ({len(warned)} distinct):", *warned, sep="\n  ", file=sys.stderr)
     if args.profile:
         payload["profiles"] = {}
         for variant in args.profile_variants:
@@ -667,7 +636,7 @@ def main(argv=None) -> dict:
             payload["profiles"][variant] = result
             print("\n" + format_profile(f"{variant}, threads={args.variant_threads}, {args.frames} frames, "
                                         f"{result['wall_s']:.0f} s wall", result["profile"]))
-        _write_json(args.out, payload)
+        write_json(args.out, payload)
     print(f"\nwrote {args.out}")
     return payload
 

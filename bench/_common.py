@@ -1,0 +1,29 @@
+"""Helpers shared by the benchmark scripts in ``bench/`` (imported as ``_common``: the scripts run as files, so
+their own folder is on ``sys.path``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+
+def write_json(path: Path, payload: dict) -> None:
+    """Writes ``payload`` to ``path`` atomically (a temporary file, then a rename), so partial results that a
+    script rewrites after every run are never left half-written by an interrupt."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")  # bench/results/*.tmp is git-ignored
+    tmp.write_text(json.dumps(payload, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1, else a one-line usage error."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
