@@ -7,7 +7,11 @@
 #   flowrl-train -m experiment=cpu_repro hydra/launcher=joblib hydra.launcher.n_jobs=2    # two at a time
 #   flowrl-plot sweep_dir=multirun/cpu_repro out=docs/results
 # input=flow needs the shipped TinyFlowNets of both tasks (flowrl/checkpoints/). Relaunching continues unfinished runs.
+# CPU-scale change, as experiment=cpu_quick: lr 5e-4 for every input (the code's 1e-4 barely moves the policy in
+# 32 updates); everything else is the code's PPO.
 total_frames: 32768
+ppo:
+  lr: 5.0e-4
 eval:
   episodes: 0             # the curves are the training episodes' scores (8 episodes per 2048 frames)
 checkpoint_every_frames: 16384
