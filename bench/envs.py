@@ -2,8 +2,10 @@
 
 One env-step is one instance advanced one step, rendering included. The reference, flowrl in-process
 (n = 1, 8) and flowrl in ``ParallelEnv(2)`` are measured interleaved, repeat by repeat, so that each ratio
-compares neighbours in time on a shared, noisy machine. What each column means: bench/README.md.
-Timings are reported, never asserted.
+compares neighbours in time on a shared, noisy machine. Tasks that the raster renderer can draw (the 2D
+tasks) are measured with both renderers, ``renderer="mujoco"`` and ``"raster"``. What each column means:
+bench/README.md. Timings are reported, never asserted. Rows of tasks not measured in this run are kept from
+the previous results file (each row records the run it came from).
 
 Run: ``MUJOCO_GL=egl python bench/envs.py [--steps 400] [--repeats 3] [--tasks chaser2d ...] [--profile]``.
 """
@@ -63,8 +65,10 @@ def _cpu_seconds_of(pid: int) -> float:
 class FlowrlMeter:
     """A flowrl env (in-process or ParallelEnv) driven with random actions, as a collector drives it."""
 
-    def __init__(self, label: str, env, instances: int, cores: int, quality: str, worker_pids=()):
+    def __init__(self, label: str, env, instances: int, cores: int, quality: str, worker_pids=(),
+                 renderer: str = "mujoco"):
         self.label, self.env, self.instances, self.cores, self.quality = label, env, instances, cores, quality
+        self.renderer = renderer
         self.worker_pids = tuple(worker_pids)
         self._td = None
 
@@ -97,12 +101,12 @@ class ReferenceMeter:
     scene; the multi-texture task differs by its re-painted background only).
     """
 
-    label, cores, quality = "dm_control physics.render", 1, "dm_control default"
+    label, cores, quality, renderer = "dm_control physics.render", 1, "dm_control default", "dm_control"
 
     def __init__(self, task: str, seed: int):
         from dm_control import mujoco as dm_mujoco  # its GL backend is chosen at import, from MUJOCO_GL
 
-        env = make_env(task, num_envs=1, seed=seed, render_quality="paper")
+        env = make_env(task, num_envs=1, seed=seed, render_quality="paper", renderer="mujoco")
         try:
             # Serialised before the first render: flowrl's renderer edits model.vis when it makes its context.
             binary = np.empty(mujoco.mj_sizeModel(env.model), dtype=np.uint8)
@@ -143,30 +147,41 @@ class ReferenceMeter:
         self.physics.free()
 
 
-def _in_process(task: str, n: int, seed: int, quality: str = "fast") -> FlowrlMeter:
-    env = make_env(task, num_envs=n, seed=seed, render_quality=quality)
-    return FlowrlMeter("in-process", env, instances=n, cores=1, quality=quality)
+def _in_process(task: str, n: int, seed: int, quality: str = "fast", renderer: str = "mujoco") -> FlowrlMeter:
+    env = make_env(task, num_envs=n, seed=seed, render_quality=quality, renderer=renderer)
+    return FlowrlMeter("in-process", env, instances=n, cores=1, quality=quality, renderer=renderer)
 
 
-def _parallel(task: str, n: int, seed: int) -> FlowrlMeter:
+def _parallel(task: str, n: int, seed: int, renderer: str = "mujoco") -> FlowrlMeter:
     per_worker = max(n // PARALLEL_WORKERS, 1)
     before = {p.pid for p in multiprocessing.active_children()}
-    env = ParallelEnv(PARALLEL_WORKERS, functools.partial(make_env, task, num_envs=per_worker),
+    env = ParallelEnv(PARALLEL_WORKERS, functools.partial(make_env, task, num_envs=per_worker, renderer=renderer),
                       create_env_kwargs=[{"seed": seed + w * per_worker} for w in range(PARALLEL_WORKERS)],
                       mp_start_method="spawn", metadata_from_workers=True)  # no env (nor renderer) in the parent
     env.reset()  # starts the workers, so that their pids can be told apart from other envs'
     pids = {p.pid for p in multiprocessing.active_children()} - before
     return FlowrlMeter(f"ParallelEnv({PARALLEL_WORKERS})", env, instances=per_worker * PARALLEL_WORKERS,
-                       cores=PARALLEL_WORKERS, quality="fast", worker_pids=pids)
+                       cores=PARALLEL_WORKERS, quality="fast", worker_pids=pids, renderer=renderer)
+
+
+def _renderers(task: str) -> tuple[str, ...]:
+    """The renderers measured for ``task``: MuJoCo's always, flowrl's raster renderer where it can draw it."""
+    return ("mujoco", "raster") if TASKS[task].RASTER else ("mujoco",)
+
+
+def _setup_count(task: str) -> int:
+    return 1 + 2 * len(NUM_ENVS) * len(_renderers(task)) + (task in PAPER_QUALITY_TASKS)
 
 
 def _build_meters(task: str, seed: int, meters: list) -> None:
     """Appends every setup of ``task`` to ``meters``, reference first (so a failure leaves closable ones)."""
     meters.append(ReferenceMeter(task, seed))
-    meters.extend(_in_process(task, n, seed) for n in NUM_ENVS)
+    for renderer in _renderers(task):
+        meters.extend(_in_process(task, n, seed, renderer=renderer) for n in NUM_ENVS)
     if task in PAPER_QUALITY_TASKS:
         meters.append(_in_process(task, max(NUM_ENVS), seed, quality="paper"))
-    meters.extend(_parallel(task, n, seed) for n in NUM_ENVS)
+    for renderer in _renderers(task):
+        meters.extend(_parallel(task, n, seed, renderer=renderer) for n in NUM_ENVS)
 
 
 def _time_chunk(meter, env_steps: int) -> dict:
@@ -197,7 +212,7 @@ def _summarise(task: str, meter, chunks: list[dict], reference_chunks: list[dict
     per_cpu_s, ref_per_cpu_s = _per_cpu_second(chunks), _per_cpu_second(reference_chunks)
     is_reference = isinstance(meter, ReferenceMeter)
     row = {"task": task, "setup": meter.label, "instances": meter.instances, "cores": meter.cores,
-           "render_quality": meter.quality, "cameras": len(TASKS[task].CAMERAS),
+           "render_quality": meter.quality, "renderer": meter.renderer, "cameras": len(TASKS[task].CAMERAS),
            "env_steps_per_s": _spread(rate), "per_core": _spread(per_core),
            "per_cpu_second": _spread(per_cpu_s), "ratio_vs_reference": _spread(ratio),
            "cpu_ratio_vs_reference": _spread([p / q for p, q in zip(per_cpu_s, ref_per_cpu_s)]), "repeats": chunks}
@@ -220,11 +235,12 @@ def _flag(value) -> str:
 
 def format_table(rows: list[dict]) -> str:
     """A Markdown table of the rows: medians over repeats with [min-max]."""
-    header = ["task", "setup", "quality", "instances", "cores", "env-steps/s", "per core", "steps/cpu-s",
+    header = ["task", "setup", "renderer", "quality", "instances", "cores", "env-steps/s", "per core", "steps/cpu-s",
               "ratio vs ref", "cpu ratio", ">=10x", ">=400/core"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
-        cells = [r["task"], r["setup"], r["render_quality"], str(r["instances"]), str(r["cores"]),
+        cells = [r["task"], r["setup"], r.get("renderer", "mujoco"), r["render_quality"], str(r["instances"]),
+                 str(r["cores"]),
                  _fmt(r["env_steps_per_s"]), _fmt(r["per_core"]), _fmt(r["per_cpu_second"]),
                  _fmt(r["ratio_vs_reference"], 2) + "x", _fmt(r["cpu_ratio_vs_reference"], 2) + "x",
                  _flag(r["meets_10x"]), _flag(r["meets_400_per_core"])]
@@ -260,8 +276,9 @@ def _metadata(args: argparse.Namespace, load_at_start) -> dict:
 
 
 def profile_in_process(task: str, n: int, env_steps: int, top: int = 12) -> list[dict]:
-    """cProfile of ``make_env(task, num_envs=n)`` stepped like the in-process rows; the top costs by own time."""
-    meter = _in_process(task, n, seed=0)
+    """cProfile of ``make_env(task, num_envs=n)`` (its default renderer) stepped like the in-process rows; the top
+    costs by own time."""
+    meter = _in_process(task, n, seed=0, renderer="auto")
     try:
         meter.start()
         profiler = cProfile.Profile()
@@ -274,6 +291,25 @@ def profile_in_process(task: str, n: int, env_steps: int, top: int = 12) -> list
     return [{"function": name if file == "~" else f"{Path(file).name}:{line}({name})",  # "~": a built-in
              "calls": calls, "own_s": own, "cumulative_s": cum, "own_share": own / total}
             for (file, line, name), (_, calls, own, cum, _) in ranked]
+
+
+def _with_rows_kept(path: Path, rows: list[dict], tasks: list[str]) -> list[dict]:
+    """``rows``, then the rows of every other task from the results file at ``path`` (if any), in task order.
+
+    A run of a few tasks thereby updates their rows without dropping the others'; a kept row without a
+    ``run`` field gets its file's date, and one without a ``renderer`` MuJoCo's (all rows before the raster
+    renderer were MuJoCo's).
+    """
+    try:
+        previous = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return rows
+    kept = [r for r in previous.get("rows", []) if r.get("task") not in tasks]
+    for r in kept:
+        r.setdefault("run", previous.get("metadata", {}).get("date"))
+        r.setdefault("renderer", "dm_control" if r.get("setup") == ReferenceMeter.label else "mujoco")
+    order = {task: k for k, task in enumerate(TASKS)}
+    return sorted(rows + kept, key=lambda r: order.get(r["task"], len(order)))  # stable: setups keep their order
 
 
 def _write_json(path: Path, payload: dict) -> None:
@@ -313,7 +349,7 @@ def main(argv=None) -> list[dict]:
     torch.manual_seed(0)  # action_spec.rand() draws from torch's global generator
     load_at_start = _load_average()
     rows = []
-    n_setups = sum(len(NUM_ENVS) * 2 + 1 + (t in PAPER_QUALITY_TASKS) for t in args.tasks)
+    n_setups = sum(_setup_count(t) for t in args.tasks)
     with tqdm(total=n_setups * args.repeats, desc="measuring", file=sys.stderr) as bar:
         for task in args.tasks:
             # An in-process env then uses one core for torch, as ParallelEnv's workers do. Set per task because
@@ -328,7 +364,8 @@ def main(argv=None) -> list[dict]:
                 chunks = {id(m): [] for m in meters}
                 for _ in range(args.repeats):  # interleaved, so each repeat compares neighbours in time
                     for meter in meters:
-                        bar.set_postfix_str(f"{task}: {meter.label} n={meter.instances} {meter.quality}")
+                        bar.set_postfix_str(f"{task}: {meter.label} n={meter.instances} {meter.renderer} "
+                                            f"{meter.quality}")
                         chunks[id(meter)].append(_time_chunk(meter, args.steps))
                         bar.update()
                 reference = chunks[id(meters[0])]
@@ -340,10 +377,16 @@ def main(argv=None) -> list[dict]:
     diffs = {r["task"]: round(r["mean_abs_diff_vs_flowrl_paper_frame"], 3) for r in rows
              if "mean_abs_diff_vs_flowrl_paper_frame" in r}
     print(f"\nsame scene: mean |reference frame - flowrl render_quality='paper' frame| per task: {diffs}")
-    payload = {"metadata": _metadata(args, load_at_start), "rows": rows}
+    metadata = _metadata(args, load_at_start)
+    for row in rows:
+        row["run"] = metadata["date"]
+    payload = {"metadata": metadata, "rows": _with_rows_kept(args.out, rows, args.tasks)}
     if args.profile:
         payload["profile"] = profile_in_process(args.tasks[0], max(NUM_ENVS), args.steps)
-        print(f"\ncProfile, {args.tasks[0]} in-process n={max(NUM_ENVS)}, {args.steps} env-steps (own time):")
+        payload["profile_setup"] = {"task": args.tasks[0], "instances": max(NUM_ENVS),
+                                    "renderer": "raster" if TASKS[args.tasks[0]].RASTER else "mujoco"}
+        print(f"\ncProfile, {args.tasks[0]} in-process n={max(NUM_ENVS)}, default renderer, {args.steps} env-steps "
+              "(own time):")
         for entry in payload["profile"]:
             print(f"  {entry['own_share']:6.1%}  {entry['own_s']:7.3f} s  {entry['calls']:7d}  {entry['function']}")
     _write_json(args.out, payload)

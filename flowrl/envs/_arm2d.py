@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import mujoco
 import numpy as np
 import torch
-from dm_control.utils import rewards
 from torchrl.data import Unbounded
 
 from flowrl import keys
@@ -36,6 +36,9 @@ class Arm2dEnv(FlowMujocoEnv):
     """
 
     FRAME_SKIP: ClassVar[int] = 2
+    RASTER: ClassVar[bool] = True
+    """A world-fixed top-down camera; the links are capsules, the fingertip and ball spheres: the default
+    ``renderer="auto"`` draws them with the raster renderer (see :class:`FlowMujocoEnv`)."""
     STATE_DIM: ClassVar[int] = 8
     ACTION_DIM: ClassVar[int] = 2
     SHAPING_BOUNDS: ClassVar[tuple[float, float]] = (0.0, 0.009)
@@ -66,7 +69,7 @@ class Arm2dEnv(FlowMujocoEnv):
     def fingertip_to_target(self, i: int) -> float:
         """Returns the 3-D distance between the fingertip and target body origins of instance ``i``."""
         xpos = self.physics[i].xpos
-        return float(np.linalg.norm(xpos[self._fingertip] - xpos[self._target]))
+        return math.dist(xpos[self._fingertip], xpos[self._target])  # scalar maths: ~5x cheaper than numpy here
 
     def target_position(self, i: int) -> np.ndarray:
         """Returns the ball's (x, y) in metres (equal to its slide joints' qpos)."""
@@ -76,12 +79,21 @@ class Arm2dEnv(FlowMujocoEnv):
         return self.physics[i].qvel[self._target_qvel].copy()
 
     def shaping(self, distance: float) -> float:
-        """The authors' dense reward: cosine tolerance with bounds (0, 0.009) and margin 0.3."""
-        return float(rewards.tolerance(distance, self.SHAPING_BOUNDS, self.SHAPING_MARGIN,
-                                       sigmoid="cosine", value_at_margin=0))
+        """The authors' dense reward: cosine tolerance with bounds (0, 0.009) and margin 0.3.
+
+        dm_control's ``rewards.tolerance(d, bounds, margin, sigmoid="cosine", value_at_margin=0)`` written out
+        for a scalar (spec/envs.md §1.3): 1 inside the bounds, else ``(1 + cos(pi x)) / 2`` for
+        ``x = distance to the nearest bound / margin < 1``, else 0 (its scale ``arccos(-1) / pi`` is 1). The
+        numpy version costs ~40 us a call, a fifth of an env-step of the raster-rendered tasks.
+        """
+        lower, upper = self.SHAPING_BOUNDS
+        if lower <= distance <= upper:
+            return 1.0
+        x = (lower - distance if distance < lower else distance - upper) / self.SHAPING_MARGIN
+        return (1.0 + math.cos(math.pi * x)) / 2.0 if abs(x) < 1.0 else 0.0
 
     def control_cost(self, action: np.ndarray) -> float:
-        return self.CONTROL_COST * float(np.sum(np.square(action)))
+        return self.CONTROL_COST * sum(float(a) * float(a) for a in action)
 
     # ------------------------------------------------------------------ shared mechanics
     def _initialize_episode(self, i: int) -> None:
@@ -124,13 +136,19 @@ class Arm2dEnv(FlowMujocoEnv):
 
     def _extra_observations(self) -> dict[str, torch.Tensor]:
         # The physical state of the ball (qpos/qvel), also right after a respawn whose frame is stale (bug 2).
-        position = np.stack([self.target_position(i) for i in range(self.num_envs)])
-        velocity = np.stack([self.target_velocity_xy(i) for i in range(self.num_envs)])
-        return {keys.OBJECT_POSITION: torch.as_tensor(position, dtype=torch.float32),
-                keys.OBJECT_VELOCITY: torch.as_tensor(velocity, dtype=torch.float32)}
+        qpos, qvel = np.array([d.qpos for d in self.physics]), np.array([d.qvel for d in self.physics])
+        return {keys.OBJECT_POSITION: torch.as_tensor(qpos[:, self._target_qpos], dtype=torch.float32),
+                keys.OBJECT_VELOCITY: torch.as_tensor(qvel[:, self._target_qvel], dtype=torch.float32)}
 
     def _robot_state(self, i: int) -> np.ndarray:
         """[cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y] (spec/envs.md §2.4)."""
         data = self.physics[i]
         q, dq = data.qpos[self._arm_qpos], data.qvel[self._arm_qvel]
         return np.concatenate([np.cos(q), np.sin(q), dq, data.xpos[self._fingertip, :2]])
+
+    def _robot_states(self) -> np.ndarray:
+        """``_robot_state`` of every instance in one pass (the per-instance loop cost ~15 us an instance)."""
+        q = np.array([d.qpos for d in self.physics])[:, self._arm_qpos]
+        dq = np.array([d.qvel for d in self.physics])[:, self._arm_qvel]
+        tip = np.array([d.xpos[self._fingertip] for d in self.physics])[:, :2]
+        return np.concatenate([np.cos(q), np.sin(q), dq, tip], axis=1)

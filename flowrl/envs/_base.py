@@ -16,9 +16,12 @@ from torchrl.envs import EnvBase
 
 from flowrl import keys
 from flowrl.envs import _render
+from flowrl.envs._raster2d import Raster2dRenderer
 from flowrl.envs._render import CameraRenderer
 from flowrl.flow.ground_truth import GroundTruthFlow
 
+RENDERERS = ("auto", "mujoco", "raster")
+"""Values of the ``renderer`` kwarg."""
 HIGH_RES_SIZE = 512
 """Side of the high-resolution renders (the authors' ``add_high_res_output``, spec/envs.md §8)."""
 
@@ -58,6 +61,19 @@ class FlowMujocoEnv(EnvBase):
         high_res: also emit ``pixels_high_res``, the same cameras at 512x512.
         gt_flow: also emit ``flow_gt``, the exact backward flow from the current frame to the frame
             ``frame_gap`` steps back, computed from the simulator (``flowrl.flow.ground_truth``).
+        renderer: who draws ``pixels``. ``"mujoco"``: MuJoCo's OpenGL renderer. ``"raster"``:
+            :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
+            tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
+            spheres and capsules per frame as MuJoCo's meshes and per-vertex lighting would, all instances in
+            one call (~0.2 ms a frame at 84 px in a batch of 8, against ~1.2 ms through MuJoCo on Mesa
+            llvmpipe). Only for tasks with ``RASTER = True`` and ``render_quality="fast"`` (``ValueError``
+            otherwise). ``"auto"`` (default): ``"raster"`` where allowed, else ``"mujoco"``; chosen because
+            over random states (tests/envs/test_raster2d.py) 99.9% of the moving objects' pixels equal MuJoCo's
+            in Chaser2d and Catcher2d (the rest are edge pixels that the two rasterisers' sub-pixel rules
+            decide differently) and 98% in the multi-texture task (MuJoCo's mipmapped cube-map lookup blends
+            the ball's texture faces near a seam; up to ~30 grey levels on a pixel or two), while the static
+            scene is MuJoCo's own pixels. High-resolution renders and ``gt_flow``'s segmentation and depth
+            always use MuJoCo, through renderers made on first use. ``env.renderer`` records the choice.
     """
 
     XML: ClassVar[str]
@@ -72,6 +88,8 @@ class FlowMujocoEnv(EnvBase):
     """``frame_gap`` when none is given: the lag the authors' code used for this task (spec/agent.md §0)."""
     STATE_DIM: ClassVar[int]
     ACTION_DIM: ClassVar[int]
+    RASTER: ClassVar[bool] = False
+    """Whether ``renderer="raster"`` can draw this task (a world-fixed camera, moving spheres and capsules)."""
 
     def __init__(
         self,
@@ -84,17 +102,23 @@ class FlowMujocoEnv(EnvBase):
         render_quality: str = "fast",
         high_res: bool = False,
         gt_flow: bool = False,
+        renderer: str = "auto",
     ):
         frame_gap = self.DEFAULT_FRAME_GAP if frame_gap is None else frame_gap
         _check_positive_int("num_envs", num_envs)
         _check_positive_int("frame_gap", frame_gap)
         _check_positive_int("render_size", render_size)
         quality = _render.render_quality(render_quality)
+        use_raster = self._use_raster(renderer, render_quality)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.num_envs, self.frame_gap, self.render_size = num_envs, frame_gap, render_size
         self.model = self._load_model()
         self.physics = [mujoco.MjData(self.model) for _ in range(num_envs)]
-        self._renderer = CameraRenderer(self.model, render_size, quality)
+        if use_raster:
+            self._renderer = Raster2dRenderer(self.model, render_size, quality, self._paint_background)
+        else:
+            self._renderer = CameraRenderer(self.model, render_size, quality)
+        self.renderer = "raster" if use_raster else "mujoco"
         self._high_res_renderer = CameraRenderer(self.model, HIGH_RES_SIZE, quality) if high_res else None
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._frames = np.zeros((num_envs, len(self.CAMERAS), render_size, render_size, 3), dtype=np.uint8)
@@ -106,6 +130,20 @@ class FlowMujocoEnv(EnvBase):
             self._flow = GroundTruthFlow(self.model, self.CAMERAS, render_size, frame_gap, num_envs, self._renderer)
             self.observation_spec[keys.FLOW_GT] = Unbounded(shape=self._flow.flow.shape, device=self.device)
         self._set_seed(seed)
+
+    @classmethod
+    def _use_raster(cls, renderer: str, render_quality: str) -> bool:
+        if renderer not in RENDERERS:
+            raise ValueError(f"unknown renderer {renderer!r}; expected one of {list(RENDERERS)}")
+        if renderer == "raster" and not cls.RASTER:
+            from flowrl.envs import TASKS  # the registry imports this module
+
+            supported = sorted(name for name, task in TASKS.items() if task.RASTER)
+            raise ValueError(f"renderer='raster' supports only the tasks {supported}; use renderer='mujoco'")
+        if renderer == "raster" and render_quality != "fast":
+            raise ValueError(f"renderer='raster' draws render_quality='fast' only, got {render_quality!r}; "
+                             "use renderer='mujoco'")
+        return renderer == "raster" or (renderer == "auto" and cls.RASTER and render_quality == "fast")
 
     @property
     def dt(self) -> float:
@@ -151,11 +189,13 @@ class FlowMujocoEnv(EnvBase):
         mask = np.ones(self.num_envs, dtype=bool)
         if tensordict is not None and keys.RESET in tensordict.keys():
             mask = tensordict.get(keys.RESET).reshape(self.num_envs).cpu().numpy()
-        for i in np.flatnonzero(mask):
+        reset = np.flatnonzero(mask)
+        for i in reset:
             mujoco.mj_resetData(self.model, self.physics[i])
             self._initialize_episode(i)
             self._steps[i] = 0
-            self._render(i)
+        self._render_instances(reset, self._render_order if len(reset) == self.num_envs else None)
+        for i in reset:
             if self._history is not None:
                 self._history[i] = self._frames[i]
             if self._flow is not None:
@@ -170,8 +210,7 @@ class FlowMujocoEnv(EnvBase):
         for i in range(self.num_envs):
             outcome = self._advance(i, actions[i])
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
-        for i in self._render_order():
-            self._render(i)
+        self._render_instances(np.arange(self.num_envs), self._render_order)
         self._steps += 1
         if self._history is not None:
             self._history[:, :-1] = self._history[:, 1:]
@@ -182,16 +221,42 @@ class FlowMujocoEnv(EnvBase):
 
     # ------------------------------------------------------------------ helpers
     def _render(self, i: int) -> None:
+        """Renders instance ``i`` into ``self._frames[i]`` with the GL renderer."""
         self._before_render(i)
         for k, camera in enumerate(self.CAMERAS):
             self._renderer.render(self.physics[i], camera, self._frames[i, k])
+
+    def _render_instances(self, indices: np.ndarray, order=None) -> None:
+        """Renders ``indices`` into ``self._frames``: in one call per camera where the renderer draws batches,
+        else one by one (in ``order()`` if given, the hook that groups shared GL state changes)."""
+        if not len(indices):
+            return
+        if isinstance(self._renderer, Raster2dRenderer):
+            datas = [self.physics[i] for i in indices]
+            backgrounds = [self._background_key(i) for i in indices]
+            every = len(indices) == self.num_envs
+            for k, camera in enumerate(self.CAMERAS):
+                out = self._frames[:, k] if every else np.empty((len(indices), *self._frames.shape[2:]), np.uint8)
+                self._renderer.render_batch(datas, camera, out, backgrounds)
+                if not every:
+                    self._frames[indices, k] = out
+            return
+        for i in (order() if order is not None else indices):
+            self._render(i)
 
     def _render_order(self):
         """Hook: the order in which a step renders its instances (to batch shared render state changes)."""
         return range(self.num_envs)
 
     def _before_render(self, i: int) -> None:
-        """Hook: change shared render state (e.g. a texture) for instance ``i``; no-op by default."""
+        """Hook: change shared GL render state (e.g. a texture) for instance ``i``; no-op by default."""
+
+    def _background_key(self, i: int):
+        """Hook: which static scene instance ``i`` shows (a hashable key; the raster renderer caches each)."""
+        return 0
+
+    def _paint_background(self, model: mujoco.MjModel, key) -> None:
+        """Hook: edit ``model`` (e.g. its textures) so that it shows background ``key``; no-op by default."""
 
     def render_high_res(self, i: int) -> np.ndarray:
         """Returns instance ``i`` at 512x512 as uint8 ``[cameras, 512, 512, 3]`` (for datasets and figures)."""
@@ -207,8 +272,7 @@ class FlowMujocoEnv(EnvBase):
         truncated = self._steps >= self.MAX_STEPS
         out = {
             keys.PIXELS: _channels_first(self._frames),
-            keys.STATE: torch.as_tensor(np.stack([self._robot_state(i) for i in range(self.num_envs)]),
-                                        dtype=torch.float32),
+            keys.STATE: torch.as_tensor(self._robot_states(), dtype=torch.float32),
             keys.SCORE: torch.as_tensor(score, dtype=torch.float32).unsqueeze(-1),
             keys.TERMINATED: torch.as_tensor(terminated).unsqueeze(-1),
             keys.TRUNCATED: torch.as_tensor(truncated).unsqueeze(-1),
@@ -249,6 +313,10 @@ class FlowMujocoEnv(EnvBase):
 
     def _robot_state(self, i: int) -> np.ndarray:
         raise NotImplementedError
+
+    def _robot_states(self) -> np.ndarray:
+        """Hook: ``_robot_state`` of every instance, ``[num_envs, STATE_DIM]`` (override to batch it)."""
+        return np.stack([self._robot_state(i) for i in range(self.num_envs)])
 
 
 def _channels_first(frames: np.ndarray) -> torch.Tensor:

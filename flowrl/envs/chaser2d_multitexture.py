@@ -29,7 +29,7 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
     modder used an unseeded one, spec bug 7, which cannot be replicated meaningfully). Each background
     is a one-texel checkerboard of colour pair ``k`` over the whole 84x504 skybox bitmap. All instances
     share one model, so the bitmap is swapped on the GPU only when the next instance drawn needs a
-    different one.
+    different one; the raster renderer (the default) keeps each background's static image instead.
 
     Args:
         background_every: ``-1`` (the authors' registered value) re-paints at every reset; ``F > 0``
@@ -80,11 +80,18 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
         # Group instances by background so that a step swaps the bitmap at most once per background.
         return np.argsort(self.background, kind="stable")
 
+    def _background_key(self, i: int) -> int:
+        return int(self.background[i])
+
+    def _paint_background(self, model, key: int) -> None:
+        """Writes background ``key``'s bitmap into ``model``'s skybox texture (CPU side; GL needs an upload)."""
+        adr, size = model.tex_adr[self._skybox], self._bitmaps[key].size
+        model.tex_data[adr:adr + size] = self._bitmaps[key].reshape(-1)
+
     def _before_render(self, i: int) -> None:
-        k = int(self.background[i])
+        k = self._background_key(i)
         if self._uploaded != k:
-            adr, size = self.model.tex_adr[self._skybox], self._bitmaps[k].size
-            self.model.tex_data[adr:adr + size] = self._bitmaps[k].reshape(-1)
+            self._paint_background(self.model, k)
             for renderer in (self._renderer, self._high_res_renderer):
                 if renderer is not None:
                     renderer.upload_texture(self._skybox)

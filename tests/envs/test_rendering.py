@@ -20,6 +20,8 @@ POSE_CASES = [  # (arm angles, ball (x, y)); the last ones put the ball or the f
     ((3.0, 0.0), (0.0, 0.15)),
     ((-1.5, 0.1), (0.215, -0.02)),
 ]
+RENDERERS = ["raster", "mujoco"]
+"""Both renderers of the 2D tasks must draw the objects where the camera model puts them."""
 PIXEL_TOLERANCE = 1.0
 """The ball and fingertip are ~3 px discs sampled at pixel centres (no multisampling), so the centroid of
 their pixels is within half a pixel of the disc's centre per axis; the forearm capsule hides the
@@ -35,9 +37,10 @@ def test_camera_is_the_one_the_projection_assumes(make, arm2d):
     assert env.model.cam_fovy[camera.id] == arm2d.CAMERA_FOVY_DEG
 
 
+@pytest.mark.parametrize("renderer", RENDERERS)
 @pytest.mark.parametrize("task", ["chaser2d", "catcher2d"])
-def test_ball_and_fingertip_appear_at_their_projection(make, arm2d, task):
-    env = make(task, num_envs=len(POSE_CASES), seed=0)
+def test_ball_and_fingertip_appear_at_their_projection(make, arm2d, task, renderer):
+    env = make(task, num_envs=len(POSE_CASES), seed=0, renderer=renderer)
     td = env.reset()
     probe = arm2d.Probe(env)
     for i, (arm, ball) in enumerate(POSE_CASES):
@@ -53,11 +56,12 @@ def test_ball_and_fingertip_appear_at_their_projection(make, arm2d, task):
                                        err_msg=f"{task} case {i}")
 
 
+@pytest.mark.parametrize("renderer", RENDERERS)
 @pytest.mark.parametrize("size", [64, 512])
-def test_projection_scales_with_the_render_size(make, arm2d, size):
+def test_projection_scales_with_the_render_size(make, arm2d, size, renderer):
     """render_size=64 for the agent's images, and the 512 px high-res images of the same camera."""
     kwargs = dict(high_res=True) if size == 512 else dict(render_size=size)
-    env = make("chaser2d", num_envs=1, seed=0, **kwargs)
+    env = make("chaser2d", num_envs=1, seed=0, renderer=renderer, **kwargs)
     td = env.reset()
     probe = arm2d.Probe(env)
     arm, ball = (0.9, -0.6), (-0.12, -0.15)
@@ -82,9 +86,10 @@ def test_projection_scales_with_the_render_size(make, arm2d, size):
         assert np.abs(offset).max() <= PIXEL_TOLERANCE
 
 
-def test_moving_ball_is_drawn_at_each_steps_position(make, arm2d):
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_moving_ball_is_drawn_at_each_steps_position(make, arm2d, renderer):
     """A ball at 1 m/s moves 2 cm per step; each returned frame shows it where the physics left it."""
-    env = make("chaser2d", num_envs=1, seed=0)
+    env = make("chaser2d", num_envs=1, seed=0, renderer=renderer)
     td = env.reset()
     probe = arm2d.Probe(env)
     start, velocity = np.array([-0.15, 0.1]), np.array([math.cos(-0.4), math.sin(-0.4)])

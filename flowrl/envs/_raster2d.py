@@ -1,0 +1,617 @@
+"""Raster2dRenderer: MuJoCo's "fast" image of a fixed-camera scene whose moving geoms are spheres and capsules.
+
+Why. The 2D tasks' frames cost ~1.3 ms each through MuJoCo's OpenGL path on a software GL (bench/README.md),
+which caps them well below issue #2's 10x target. Their camera is fixed and only four small primitives move
+(two capsule links and two spheres), so everything else can be drawn once by MuJoCo and cached.
+
+How. This reimplements what MuJoCo's classic renderer does (``src/render/classic/render_gl3.c`` and
+``render_context.c`` of MuJoCo's source; read, not copied):
+
+* **Static part**, once per camera and background: MuJoCo itself renders a copy of the model whose moving geoms
+  sit in a geom group it does not draw, in colour (the ``"fast"`` preset: no shadows, reflections or MSAA) and
+  in metric z-depth.
+* **Moving geoms**, per frame: MuJoCo draws spheres and capsules as tessellated meshes (``vis.quality.numslices``
+  slices around the axis; ``numstacks / 2`` stacks per hemisphere, ``numstacks`` along a capsule's cylinder)
+  lit per vertex and interpolated (Gouraud). Per pixel centre, the pixel's ray is intersected with the exact
+  primitive to find the facet it crosses, then with that facet's two triangles (see ``_Tessellation``), which
+  gives the depth and the perspective-correct weights of the three vertex colours, as the GL rasteriser uses.
+  Near the outline the inscribed mesh and the exact surface part ways: a ray that misses its facet is tried
+  on the 3 x 3 facets around it, and is dropped if it misses them all (OpenGL draws nothing there).
+* **Vertex colour**, OpenGL 1.x fixed-function lighting as MuJoCo sets it up: colour material tracks ambient and
+  diffuse (``rgba``); one directional headlight along the camera's forward axis (``vis.headlight``); local
+  viewer; global ambient 0 when a light exists (0.3 without); specular ``geom specular x headlight specular x
+  max(n.h, 0)^(128 shininess)`` where ``n.l > 0``; plus ``emission x rgba``; clamped to [0, 1] per vertex, then
+  modulated by the material's texture. Textures must be uniform per cube face (the multi-texture ball's "flat"
+  cube map is red with one grey face): a fragment takes the colour of the face its interpolated cube-map
+  coordinate selects. (At 84 px MuJoCo's mipmapped lookup blends faces near a seam instead: the one known
+  difference, measured in tests/envs/test_raster2d.py.)
+* **Depth test**: MuJoCo's ``GL_GEQUAL`` on reversed Z, geoms in geom order: the nearest surface wins and the
+  later-drawn geom wins a tie, so moving geoms (drawn after the world's) win ties against the cached depth.
+
+All instances of a batch are drawn in one call: per kind of primitive (capsules, spheres), one window size of
+pixels around each projection is ray-tested for every instance at once, and only the pixels covered are shaded.
+Measured against MuJoCo (tests/envs/test_raster2d.py): 99.9% of the moving objects' pixels identical in
+Chaser2d and Catcher2d, the rest edge pixels whose centres lie within ~0.01 px of a mesh edge, where the two
+rasterisers' sub-pixel rules differ; ~0.2 ms of CPU a frame at 84 px in batches of 8 (numpy call overhead
+dominates: a batch of one costs ~0.6 ms).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable, Hashable, Sequence
+
+import mujoco
+import numpy as np
+
+from flowrl.envs._render import CameraRenderer, RenderQuality
+
+HIDDEN_GROUP = 5
+"""A geom group MuJoCo's default ``mjvOption`` does not draw (it draws 0-2): where the static copy puts the
+moving geoms."""
+_SUPPORTED_TYPES = (int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
+_BARYCENTRIC_SLACK = 1e-6
+"""How far outside its facet's triangles (in barycentric units) a ray may pass and still count as on the mesh."""
+_NO_LIGHT_AMBIENT = 0.3
+"""MuJoCo's global ambient when the scene has no light at all (``initLights`` in render_gl3.c)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class _Camera:
+    """A world-fixed perspective camera. The ray through pixel centre (row r, column c) is
+    ``x[c] * right + y[r] * up + forward``: its forward component is 1, so a ray parameter is a z-depth."""
+
+    pos: np.ndarray     # [3]
+    basis: np.ndarray   # [3, 3] rows: right (image +x), up (image -row), forward (the viewing axis)
+    focal: float        # pixels
+    x: np.ndarray       # [S] tan-scaled horizontal coordinate of each column's centre
+    y: np.ndarray       # [S] tan-scaled vertical coordinate of each row's centre (row 0 at the top)
+
+
+class _Tessellation:
+    """MuJoCo's capsule mesh in the geom's frame (a sphere is a capsule of half-length 0).
+
+    Vertex ``k`` sits at ``(r * xy[k], halflen * h[k] + r * cap[k])`` with normal ``normal[k]``. Facet ``(row, j)``
+    (id ``row * slices + j``) spans slice ``j`` of profile row ``row``: rows ``0 .. K-1`` are the bottom cap from
+    its pole fan up, the next ``numstacks`` rows the cylinder, the last ``K`` the top cap up to its pole fan
+    (``K = numstacks / 2``). Each facet is a quad of vertex ids in the order MuJoCo sends them (a pole fan
+    repeats its last vertex). OpenGL draws quad (a0, a1, a2, a3) as the triangles (a0, a1, a3) and
+    (a1, a2, a3), Mesa's split under the default last-vertex provoking convention (the high-resolution test
+    in tests/envs/test_raster2d.py tells the two possible splits apart).
+    """
+
+    def __init__(self, slices: int, stacks: int):
+        if slices < 3 or stacks < 4 or stacks % 2:
+            raise ValueError(f"vis.quality needs numslices >= 3 and an even numstacks >= 4, got {slices}, {stacks}")
+        self.slices, self.cyl_stacks, self.cap_stacks = slices, stacks, stacks // 2
+        # MuJoCo computes the angles in float32
+        az = (np.float32(2.0 * np.pi) * np.arange(slices + 1, dtype=np.float32) / np.float32(slices)).astype(float)
+        el = (np.float32(np.pi / 2) * np.arange(self.cap_stacks, dtype=np.float32)
+              / np.float32(self.cap_stacks)).astype(float)
+        ca, sa = np.cos(az), np.sin(az)
+        nc, nk, ns = stacks + 1, self.cap_stacks, slices + 1
+        # cylinder vertex (j, i) = j * nc + i: azimuth j, height -1 + 2 i / stacks
+        xy = [np.stack([np.repeat(ca, nc), np.repeat(sa, nc)], 1)]
+        h = [np.tile(2.0 * np.arange(nc) / stacks - 1.0, ns)]
+        cap = [np.zeros(ns * nc)]
+        normal = [np.column_stack([xy[0], np.zeros(ns * nc)])]
+        # cap vertex (j, i) = base + j * nk + i: azimuth j, elevation i (0 = equator), then the pole
+        ring = np.stack([np.outer(ca, np.cos(el)).ravel(), np.outer(sa, np.cos(el)).ravel()], 1)
+        for sign in (1.0, -1.0):
+            z = sign * np.tile(np.sin(el), ns)
+            xy.append(np.vstack([ring, [[0.0, 0.0]]]))
+            h.append(np.full(ns * nk + 1, sign))
+            cap.append(np.append(z, sign))
+            normal.append(np.vstack([np.column_stack([ring, z]), [[0.0, 0.0, sign]]]))
+        self.xy, self.h, self.cap = np.vstack(xy), np.concatenate(h), np.concatenate(cap)
+        self.normal = np.vstack(normal)
+        self.vertex_count = len(self.h)
+        self._sin_el = np.sin(el)  # a cap point's stack: the last elevation whose sine its height reaches
+        top, bottom = ns * nc, ns * nc + ns * nk + 1
+
+        def cap_quad(base, upper, j, i):  # halfSphere's stack i (0 = at the equator) of slice j
+            pole = base + ns * nk
+            v1, v2 = base + j * nk + i, base + (j + 1) * nk + i
+            if i == nk - 1:  # pole fan: (v1, v2, pole) on top, (pole, v2, v1) below
+                return [v1, v2, pole, pole] if upper else [pole, v2, v1, v1]
+            v3, v4 = base + (j + 1) * nk + i + 1, base + j * nk + i + 1
+            return [v1, v2, v3, v4] if upper else [v4, v3, v2, v1]
+
+        rows = ([[cap_quad(bottom, False, j, nk - 1 - r) for j in range(slices)] for r in range(nk)]
+                + [[[j * nc + i, (j + 1) * nc + i, (j + 1) * nc + i + 1, j * nc + i + 1] for j in range(slices)]
+                   for i in range(stacks)]
+                + [[cap_quad(top, True, j, i) for j in range(slices)] for i in range(nk)])
+        self.rows = len(rows)
+        self.facets = np.asarray(rows, dtype=np.int64).reshape(-1, 4)
+        self._around_capsule, self._around_sphere = self._around(False), self._around(True)
+
+    def facet_of(self, local: np.ndarray, radius: np.ndarray, halflen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(row, slice) of the facet over each local point ``[M, 3]`` on capsules of ``radius``, ``halflen`` ``[M]``."""
+        az = np.arctan2(local[:, 1], local[:, 0]) % (2 * np.pi)
+        j = np.minimum((az * (self.slices / (2 * np.pi))).astype(np.int64), self.slices - 1)
+        z = local[:, 2]
+        along = (z / np.where(halflen > 0, halflen, 1.0) + 1.0) * (self.cyl_stacks / 2)
+        row_cyl = self.cap_stacks + np.clip(along.astype(np.int64), 0, self.cyl_stacks - 1)
+        stack = np.maximum(np.searchsorted(self._sin_el, (np.abs(z) - halflen) / radius, side="right") - 1, 0)
+        row_cap = np.where(z >= 0, self.cap_stacks + self.cyl_stacks + stack, self.cap_stacks - 1 - stack)
+        return np.where(np.abs(z) < halflen, row_cyl, row_cap), j
+
+    def neighbourhood(self, facet: np.ndarray, sphere: np.ndarray) -> np.ndarray:
+        """Facet ids ``[M, 9]`` of the 3 x 3 facets around each facet id; a sphere's caps meet at its equator."""
+        return np.where(sphere[:, None], self._around_sphere.take(facet, axis=0),
+                        self._around_capsule.take(facet, axis=0))
+
+    def _around(self, sphere: bool) -> np.ndarray:
+        """The 3 x 3 neighbourhood table ``[F, 9]``: rows clamped at the poles, slices wrapping around."""
+        k, c = self.cap_stacks, self.cyl_stacks
+        row, j = np.divmod(np.arange(self.rows * self.slices), self.slices)
+        # profile position: a sphere skips the cylinder's rows (zero height)
+        pos = np.where(sphere & (row >= k + c), row - c, row)
+        last = 2 * k - 1 if sphere else self.rows - 1
+        ids = []
+        for dp in (-1, 0, 1):
+            q = np.clip(pos + dp, 0, last)
+            r = np.where(sphere & (q >= k), q + c, q)
+            for dj in (-1, 0, 1):
+                ids.append(r * self.slices + (j + dj) % self.slices)
+        return np.stack(ids, 1)
+
+
+class Raster2dRenderer:
+    """Draws ``size x size`` RGB images of world-fixed cameras as :class:`CameraRenderer` does in ``"fast"`` quality.
+
+    Args:
+        model: the task's model. Its moving geoms (those of bodies not welded to the world) must be opaque
+            spheres or capsules whose textures, if any, are uniform, and the model must have no lights beyond
+            the headlight; otherwise ``ValueError``.
+        size: image side in pixels.
+        quality: the ``"fast"`` preset (no shadows, reflections or multisampling); others raise ``ValueError``.
+        paint_background: ``paint_background(model, key)`` edits ``model``'s textures so that it shows
+            background ``key``; it is called on the static copy before background ``key`` is first drawn.
+
+    ``render_segmentation_depth`` (ground-truth flow) goes to a MuJoCo renderer made on first use, so a run that
+    asks only for RGB frames uses OpenGL only to draw each static background once.
+    """
+
+    def __init__(self, model: mujoco.MjModel, size: int, quality: RenderQuality,
+                 paint_background: Callable[[mujoco.MjModel, Hashable], None] | None = None):
+        if quality.shadows or quality.reflection or quality.msaa_samples:
+            raise ValueError("the raster renderer draws the 'fast' preset only (no shadows, reflections or MSAA); "
+                             "use renderer='mujoco' for other render qualities")
+        self.model, self.size, self.quality = model, size, quality
+        self._paint = paint_background
+        self._gl = CameraRenderer(model, size, quality)
+        moving = np.flatnonzero(model.body_weldid[model.geom_bodyid] != 0)
+        # the moving geoms MuJoCo's scene draws (default geom groups 0-2, not fully transparent)
+        self._geoms, self._material = _materials(model, moving)
+        self._radius = model.geom_size[self._geoms, 0].astype(float)
+        is_capsule = model.geom_type[self._geoms] == mujoco.mjtGeom.mjGEOM_CAPSULE
+        self._halflen = np.where(is_capsule, model.geom_size[self._geoms, 1], 0.0)
+        self._per_face = (self._material.faces != self._material.faces[:, :1]).any((1, 2))
+        self._mesh = mesh = _Tessellation(int(model.vis.quality.numslices), int(model.vis.quality.numstacks))
+        r, hl = self._radius[:, None], self._halflen[:, None]
+        # per primitive, its mesh's vertices [P, V, 3] and cube-map coordinates [P, V, 3], in its own frame
+        self._vertices = np.stack([r * mesh.xy[:, 0], r * mesh.xy[:, 1], hl * mesh.h + r * mesh.cap], -1)
+        self._vertices_flat = self._vertices.reshape(-1, 3)
+        obj_z = np.where(hl > 0, mesh.h, 0.0) + mesh.cap   # capsule caps are unit half-spheres moved to z = +-1
+        size = np.column_stack([self._radius, self._radius, np.where(self._halflen > 0, self._halflen, self._radius)])
+        scale = np.where(self._material.texuniform[:, None], size, 1.0)[:, None, :]
+        self._texcoords = np.stack(np.broadcast_arrays(mesh.xy[:, 0], mesh.xy[:, 1], obj_z), -1) * scale
+        # per primitive and facet, its two triangles' ray-test data, flat [P * F, ...]; their vertex ids [F * 2, 3]
+        planes, const = _triangle_planes(self._vertices[:, mesh.facets[:, _QUAD_SPLIT]])
+        self._tri_planes, self._tri_const = planes.reshape(-1, 2, 3, 3), const.reshape(-1, 2, 4)
+        self._tri_vertices = mesh.facets[:, _QUAD_SPLIT].reshape(-1, 3)
+        # primitives whose windows are alike are ray-tested together: the capsules, and the spheres
+        self._groups = [np.flatnonzero(self._halflen > 0), np.flatnonzero(self._halflen == 0)]
+        self._group_rows: dict[int, list[np.ndarray]] = {}
+        headlight = model.vis.headlight
+        if headlight.active:
+            self._ambient = np.asarray(headlight.ambient, float)
+            self._diffuse = np.asarray(headlight.diffuse, float)
+            self._specular = np.asarray(headlight.specular, float)
+        else:
+            self._ambient, self._diffuse, self._specular = np.full(3, _NO_LIGHT_AMBIENT), np.zeros(3), np.zeros(3)
+        self._lit = bool(headlight.active)
+        mat = self._material
+        brightest = (mat.emission + mat.rgb * (self._ambient + self._diffuse)
+                     + mat.specular[:, None] * self._specular * self._lit)
+        self._never_clamps = (brightest <= 1.0).all(1)
+        self._static_model = copy.copy(model)
+        self._static_model.geom_group[moving] = HIDDEN_GROUP
+        self._static_renderer: CameraRenderer | None = None
+        self._backgrounds: dict[tuple[str, Hashable], tuple[np.ndarray, np.ndarray]] = {}
+        self._cameras: dict[str, _Camera] = {}
+
+    # ------------------------------------------------------------------ CameraRenderer interface
+    def render(self, data: mujoco.MjData, camera: str, out: np.ndarray, background: Hashable = 0) -> None:
+        """Draws ``camera`` as it sees ``data`` now (no mj_forward) into ``out`` (uint8, size x size x 3)."""
+        self.render_batch([data], camera, out[None], [background])
+
+    def render_batch(self, datas: Sequence[mujoco.MjData], camera: str, out: np.ndarray,
+                     backgrounds: Sequence[Hashable] | None = None) -> None:
+        """Draws ``camera`` for every ``datas[b]`` into ``out[b]`` (uint8 ``[B, size, size, 3]``, a view is fine).
+
+        ``backgrounds[b]`` is the key of instance ``b``'s static scene (see ``paint_background``); default 0.
+        """
+        n, s = len(datas), self.size
+        backgrounds = [0] * n if backgrounds is None else list(backgrounds)
+        if len(backgrounds) != n or out.shape != (n, s, s, 3):
+            raise ValueError(f"render_batch needs out of shape {(n, s, s, 3)} and one background per data, "
+                             f"got {out.shape} and {len(backgrounds)} backgrounds")
+        cam = self._camera(camera)
+        statics = [self._background(camera, key) for key in backgrounds]
+        color = np.stack([rgb for rgb, _ in statics]).reshape(n * s * s, 3)
+        depth = np.stack([z for _, z in statics]).reshape(n * s * s)
+        if len(self._geoms) and n:
+            self._draw_moving(datas, cam, color, depth)
+        out[...] = color.reshape(n, s, s, 3)
+
+    def render_segmentation_depth(self, data: mujoco.MjData, camera: str, ids_out: np.ndarray,
+                                  depth_out: np.ndarray) -> None:
+        """MuJoCo's object ids and metric depth by OpenGL (:meth:`CameraRenderer.render_segmentation_depth`)."""
+        self._gl.render_segmentation_depth(data, camera, ids_out, depth_out)
+
+    def upload_texture(self, texture_id: int) -> None:
+        """Sends an edited texture to the OpenGL renderer if one was made (RGB frames use ``paint_background``)."""
+        if self._gl._renderer is not None:
+            self._gl.upload_texture(texture_id)
+
+    def close(self) -> None:
+        self._gl.close()
+        if self._static_renderer is not None:
+            self._static_renderer.close()
+            self._static_renderer = None
+
+    # ------------------------------------------------------------------ static part
+    def _camera(self, name: str) -> _Camera:
+        if name not in self._cameras:
+            m = self.model
+            cam = m.camera(name).id
+            if m.body_weldid[m.cam_bodyid[cam]] != 0 or m.cam_mode[cam] != mujoco.mjtCamLight.mjCAMLIGHT_FIXED:
+                raise ValueError(f"the raster renderer needs cameras fixed to the world; {name!r} can move")
+            if m.cam_projection[cam] != 0 or m.cam_sensorsize[cam].any():
+                raise ValueError(f"the raster renderer draws fovy-defined perspective cameras only; {name!r} is not")
+            data = mujoco.MjData(m)
+            mujoco.mj_forward(m, data)  # the camera is world-fixed: any state gives its pose
+            mat = data.cam_xmat[cam].reshape(3, 3)
+            basis = np.stack([mat[:, 0], mat[:, 1], -mat[:, 2]])
+            # mjv's frustum: half-height znear * tan(fovy / 2), half-width by the (square) aspect ratio.
+            tan = np.tan(np.radians(m.cam_fovy[cam]) / 2)
+            # OpenGL samples pixel centres; image row 0 is the top (MuJoCo's reader flips GL's bottom-up rows).
+            ndc = (np.arange(self.size) + 0.5) * 2.0 / self.size - 1.0
+            x, y = ndc * tan, -ndc * tan
+            self._cameras[name] = _Camera(data.cam_xpos[cam].copy(), basis, float(self.size / 2 / tan), x, y)
+        return self._cameras[name]
+
+    def _background(self, camera: str, key: Hashable) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's image and metric z-depth (far plane where nothing is drawn) of everything static."""
+        if (camera, key) not in self._backgrounds:
+            model, s = self._static_model, self.size
+            if self._paint is not None:
+                self._paint(model, key)
+            if self._static_renderer is None:
+                self._static_renderer = CameraRenderer(model, s, self.quality)
+            elif self._paint is not None:
+                for texture in range(model.ntex):  # the GL copies of the textures predate this painting
+                    self._static_renderer.upload_texture(texture)
+            data = mujoco.MjData(model)
+            mujoco.mj_forward(model, data)
+            rgb = np.empty((s, s, 3), np.uint8)
+            ids, depth = np.empty((s, s, 2), np.int32), np.empty((s, s), np.float32)
+            self._static_renderer.render(data, camera, rgb)
+            self._static_renderer.render_segmentation_depth(data, camera, ids, depth)
+            self._backgrounds[(camera, key)] = (rgb, depth.astype(float))
+        return self._backgrounds[(camera, key)]
+
+    # ------------------------------------------------------------------ moving geoms
+    def _draw_moving(self, datas, cam: _Camera, color: np.ndarray, depth: np.ndarray) -> None:
+        """Draws every moving primitive of every instance over the static ``color``/``depth`` (flat, in place).
+
+        One row per (instance, primitive). Rays are handled in each primitive's frame: there the mesh is a
+        constant table, and the ray of pixel (r, c) is ``x[c] * frame[:, 0] + y[r] * frame[:, 1] + frame[:, 2]``.
+        """
+        n, n_prim, s = len(datas), len(self._geoms), self.size
+        centre = np.stack([d.geom_xpos[self._geoms] for d in datas]).reshape(-1, 3)            # [R, 3]
+        rot = np.stack([d.geom_xmat[self._geoms] for d in datas]).reshape(-1, 3, 3)           # [R, 3, 3]
+        offset = cam.pos - centre                      # camera relative to the primitive, world axes
+        rows = _Rows(prim=np.tile(np.arange(n_prim), n), instance=np.repeat(np.arange(n), n_prim),
+                     origin=np.einsum("ri,rij->rj", offset, rot),                # camera in the primitive's frame
+                     frame=np.swapaxes(rot, 1, 2) @ cam.basis.T,                 # camera axes in its frame
+                     axis_cam=rot[:, :, 2] @ cam.basis.T,                        # primitive axis in camera axes
+                     offset_cam=offset @ cam.basis.T)
+        windows = self._windows(rows, cam)
+        if n not in self._group_rows:  # row ids of each group, for this batch size
+            self._group_rows[n] = [np.flatnonzero(np.isin(rows.prim, g)) for g in self._groups if len(g)]
+        found = [self._cover(idx, rows, cam, windows) for idx in self._group_rows[n]]
+        row = np.concatenate([f[0] for f in found])
+        if not len(row):
+            return
+        pr, pc, t = (np.concatenate([f[k] for f in found]) for k in (1, 2, 3))
+        p = rows.prim.take(row)
+        origin = rows.origin.take(row, axis=0)
+        frame = rows.frame.take(row, axis=0)
+        ray = cam.x.take(pc)[:, None] * frame[:, :, 0] + cam.y.take(pr)[:, None] * frame[:, :, 1] + frame[:, :, 2]
+        facet_row, slice_ = self._mesh.facet_of(origin + t[:, None] * ray, self._radius.take(p),
+                                                self._halflen.take(p))
+        t, ids, weights = self._cross((facet_row * self._mesh.slices + slice_)[:, None], p, origin, ray)
+        # Near the outline the exact surface and the inscribed mesh part ways: the ray may cross a neighbouring
+        # facet, or none (OpenGL then draws nothing there).
+        redo = np.flatnonzero(t == np.inf)
+        if len(redo):
+            facet = facet_row[redo] * self._mesh.slices + slice_[redo]
+            around = self._mesh.neighbourhood(facet, self._halflen[p[redo]] == 0)
+            t[redo], ids[redo], weights[redo] = self._cross(around, p[redo], origin[redo], ray[redo])
+        flat = rows.instance.take(row) * (s * s) + pr * s + pc
+        # The nearest surface per pixel, static ones included: a moving geom wins a tie (it is drawn later).
+        # t is inf off the mesh, and the cached depth is finite (the far plane where nothing static is).
+        np.minimum.at(depth, flat, t)
+        pick = np.flatnonzero(t == depth.take(flat))
+        p, ids, weights, flat = p.take(pick), ids.take(pick, axis=0), weights.take(pick, axis=0), flat[pick]
+        rgb = self._gouraud(ids, weights, p, origin.take(pick, axis=0), -frame[:, :, 2].take(pick, axis=0))
+        color[flat] = _to_unorm8(rgb * self._texel(ids, weights, p))
+
+    def _windows(self, rows: "_Rows", cam: _Camera):
+        """Per row, the first pixel column and row and the width and height of a box covering its projection."""
+        s = self.size
+        radius, halflen = self._radius.take(rows.prim), self._halflen.take(rows.prim)
+        # the segment's ends in camera axes (right, up, forward)
+        half_segment = (halflen[:, None] * rows.axis_cam)[:, None, :]
+        ends = -rows.offset_cam[:, None, :] + np.array([1.0, -1.0])[:, None] * half_segment
+        depth = ends[..., 2]                                                  # [R, 2]
+        near = depth.min(1) - radius
+        if not (near > 1e-9).all():
+            raise ValueError("a moving geom reaches behind the raster renderer's camera plane")
+        tan = ends[..., :2] / depth[..., None]                                # [R, 2 ends, 2 axes]
+        # A sphere of radius r seen at angle a off the axis (per image axis) spans f (tan(a + b) - tan a) with
+        # sin b = r / distance, i.e. r f / (depth cos a) to first order: pad by that, at the nearest depth and
+        # the largest angle of the two ends, plus a margin for the second-order term.
+        pad = (radius * cam.focal / near)[:, None] * np.sqrt(1.0 + (tan * tan).max(1)) * 1.05 + 0.05   # [R, 2]
+        centre_px = np.array([1.0, -1.0]) * cam.focal * tan + s / 2          # (column, row) coordinates
+        lo = np.clip(np.floor(centre_px.min(1) - pad), 0, s)
+        hi = np.clip(np.ceil(centre_px.max(1) + pad), 0, s)
+        return lo.astype(np.int64), (hi - lo).astype(np.int64), radius, halflen
+
+    def _cover(self, idx: np.ndarray, rows: "_Rows", cam: _Camera, windows):
+        """Pixel centres whose ray meets the exact primitive of rows ``idx``: (row, pixel row, column, ray t).
+
+        All rows share one window size (the largest box among them), so the test is one array pass.
+        """
+        s = self.size
+        lo, size, radius, halflen = (a.take(idx, axis=0) for a in windows)
+        w, h = size.max(0)
+        if w <= 0 or h <= 0:
+            return (np.zeros(0, np.int64),) * 3 + (np.zeros(0),)
+        cols = np.minimum(lo[:, 0], s - w)[:, None] + np.arange(w)                          # [rows, w]
+        pix_rows = np.minimum(lo[:, 1], s - h)[:, None] + np.arange(h)                      # [rows, h]
+        offset, axis = rows.offset_cam.take(idx, axis=0), rows.axis_cam.take(idx, axis=0)
+        x, y = cam.x.take(cols)[:, None, :], cam.y.take(pix_rows)[:, :, None]
+        col = lambda a: a[:, None, None]  # noqa: E731 - per-row scalars against the window
+        d_off = x * col(offset[:, 0]) + y * col(offset[:, 1]) + col(offset[:, 2])  # ray . (camera - centre)
+        d_d = x * x + y * y + 1.0
+        o_o, r2 = col(np.einsum("ri,ri->r", offset, offset)), col(radius * radius)
+        if not (halflen > 0).any():                                   # spheres
+            disc = d_off * d_off - d_d * (o_o - r2)
+            t = (-d_off - np.sqrt(np.maximum(disc, 0.0))) / d_d
+            hit = disc >= 0
+        else:
+            # capsule: first the infinite cylinder around the axis (missing it misses the capsule); where it is
+            # entered beyond an end, the ray can only enter through that end's sphere
+            d_axis = x * col(axis[:, 0]) + y * col(axis[:, 1]) + col(axis[:, 2])      # ray . axis
+            o_axis, hl = col(np.einsum("ri,ri->r", offset, axis)), col(halflen)
+            a = d_d - d_axis * d_axis
+            b = d_off - o_axis * d_axis
+            disc = b * b - a * (o_o - o_axis * o_axis - r2)
+            # a ray along the axis (a -> 0) enters "at infinity", which selects the end facing the camera
+            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+                t = (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, 1e-300)
+                along = o_axis + t * d_axis
+            end = np.clip(along, -hl, hl)                              # the end sphere's centre where beyond
+            b_end = d_off - end * d_axis
+            disc_end = b_end * b_end - d_d * (o_o - 2 * end * o_axis + end * end - r2)
+            t_end = (-b_end - np.sqrt(np.maximum(disc_end, 0.0))) / d_d
+            on_side = np.abs(along) <= hl
+            hit = (disc >= 0) & (on_side | (disc_end >= 0))
+            t = np.where(on_side, t, t_end)
+        r, i, j = np.nonzero(hit & (t > 0))
+        return idx.take(r), pix_rows[r, i], cols[r, j], t[r, i, j]
+
+    def _cross(self, facets: np.ndarray, p: np.ndarray, origin: np.ndarray, ray: np.ndarray):
+        """Where each ray ``origin + t ray`` (``[M, 3]``, primitive frame) enters the mesh via ``facets`` ``[M, K]``.
+
+        Returns ``t`` ``[M]`` (inf where no candidate triangle is crossed from outside), the three vertex ids of
+        the crossed triangle ``[M, 3]`` and their barycentric weights ``[M, 3]``.
+        """
+        m, k = facets.shape
+        which = (p[:, None] * len(self._mesh.facets) + facets).ravel()                   # [M K] into the tables
+        planes = self._tri_planes.take(which, axis=0).reshape(m, 6 * k, 3)           # N, U, V per triangle
+        const = self._tri_const.take(which, axis=0).reshape(m, 2 * k, 4)             # N.a, U.a, V.a, front
+        proj = (planes @ np.stack([ray, origin], -1)).reshape(m, 2 * k, 3, 2)             # (N, U, V) . (ray, o)
+        n_ray = proj[:, :, 0, 0]
+        front = n_ray * const[:, :, 3] < 0             # entering: against the outward normal
+        t = (const[:, :, 0] - proj[:, :, 0, 1]) / np.where(front, n_ray, 1.0)
+        u = proj[:, :, 1, 1] + t * proj[:, :, 1, 0] - const[:, :, 1]
+        v = proj[:, :, 2, 1] + t * proj[:, :, 2, 0] - const[:, :, 2]
+        slack = _BARYCENTRIC_SLACK
+        valid = front & (u >= -slack) & (v >= -slack) & (u + v <= 1 + slack) & (t > 0)
+        t = np.where(valid, t, np.inf)                                                     # [M, 2K]
+        best = np.argmin(t, 1)
+        rows = np.arange(m)
+        ids = self._tri_vertices.take(facets[rows, best // 2] * 2 + best % 2, axis=0)  # [M, 3]
+        u, v = u[rows, best], v[rows, best]
+        return t[rows, best], ids, np.stack([1.0 - u - v, u, v], 1)
+
+    def _texel(self, ids: np.ndarray, weights: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Texture colour ``[M, 3]`` of each fragment: that of the cube face its texture coordinate selects.
+
+        MuJoCo generates cube-map coordinates from the unit shape's object coordinates (GL_OBJECT_LINEAR,
+        times the geom's size with ``texuniform``); OpenGL interpolates them and picks the face of the largest
+        component. (At 84 px MuJoCo's mipmapped, seam-blending lookup mixes neighbouring faces over a pixel's
+        footprint; this picks the one face, the measured difference is in tests/envs/test_raster2d.py.)
+        """
+        if not self._per_face.any():
+            return self._material.faces[:, 0].take(p, axis=0)
+        faces = self._material.faces[p]                                                  # [M, 6, 3]
+        obj = np.einsum("mk,mki->mi", weights, self._texcoords[p[:, None], ids])
+        axis = np.argmax(np.abs(obj), 1)
+        rows = np.arange(len(obj))
+        return faces[rows, 2 * axis + (obj[rows, axis] < 0)]
+
+    def _gouraud(self, ids, weights, p, camera, to_light) -> np.ndarray:
+        """Interpolated vertex colours ``[M, 3]`` of triangles ``ids`` ``[M, 3]`` at barycentric ``weights``.
+
+        OpenGL 1.x lighting per vertex, as MuJoCo sets it up; all vectors in the primitive's frame: ``camera``
+        ``[M, 3]`` is the eye (local viewer), ``to_light`` ``[M, 3]`` the headlight's GL_POSITION (w = 0: the
+        direction towards it). Each vertex colour is ``emission + rgb (ambient + diffuse max(n.l, 0)) +
+        specular [n.l > 0] max(n.h, 0)^exponent``, clamped to [0, 1]. Where no colour can reach 1 (checked per
+        primitive at construction) the clamp is idle, and interpolating the two scalar lighting factors gives
+        the same colour as interpolating the three vertex colours.
+        """
+        mat = self._material
+        normal = self._mesh.normal.take(ids, axis=0)                                  # [M, 3, 3]
+        vertex = self._vertices_flat.take(ids + (p * self._mesh.vertex_count)[:, None], axis=0)
+        rgb, emission = mat.rgb.take(p, axis=0), mat.emission.take(p, axis=0)
+        if not self._lit:
+            return emission + rgb * self._ambient
+        n_dot_l = np.einsum("mki,mi->mk", normal, to_light)
+        view = camera[:, None, :] - vertex
+        inv_len = 1.0 / np.sqrt(np.einsum("mki,mki->mk", view, view))
+        # h = (v + l) / |v + l| with |v + l|^2 = 2 + 2 v.l for unit v and l
+        n_dot_h = ((np.einsum("mki,mki->mk", normal, view) * inv_len + n_dot_l)
+                   / np.sqrt(2.0 + 2.0 * np.einsum("mki,mi->mk", view, to_light) * inv_len))
+        spec = np.where(n_dot_l > 0, np.maximum(n_dot_h, 0.0) ** mat.exponent.take(p)[:, None], 0.0)
+        diffuse = np.maximum(n_dot_l, 0.0)
+        specular = mat.specular.take(p)[:, None]
+        if self._never_clamps[p].all():
+            dif, spc = np.einsum("mk,mk->m", weights, diffuse), np.einsum("mk,mk->m", weights, spec)
+            return (emission + rgb * (self._ambient + self._diffuse * dif[:, None])
+                    + (specular * spc[:, None]) * self._specular)
+        lit = np.clip(emission[:, None, :] + rgb[:, None, :] * (self._ambient + self._diffuse * diffuse[..., None])
+                      + (specular * spec)[..., None] * self._specular, 0.0, 1.0)
+        return np.einsum("mk,mkc->mc", weights, lit)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Rows:
+    """Per (instance, primitive) row: ids, and the camera in the primitive's frame and vice versa."""
+
+    prim: np.ndarray        # [R]
+    instance: np.ndarray    # [R]
+    origin: np.ndarray      # [R, 3] camera position in the primitive's frame
+    frame: np.ndarray       # [R, 3, 3] columns: camera right, up, forward in the primitive's frame
+    axis_cam: np.ndarray    # [R, 3] the primitive's z axis in camera axes (right, up, forward)
+    offset_cam: np.ndarray  # [R, 3] camera - centre in camera axes
+
+
+# ------------------------------------------------------------------ geometry helpers
+_QUAD_SPLIT = np.array([[0, 1, 3], [1, 2, 3]])
+"""How OpenGL (Mesa, last-vertex provoking convention) splits quad (a0, a1, a2, a3) into triangles."""
+
+
+def _triangle_planes(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per triangle ``(a, b, c)`` of ``tri`` ``[..., 3, 3]``: what a ray test needs, precomputed.
+
+    Returns ``planes`` ``[..., 3, 3]``: the normal ``N = (b - a) x (c - a)`` and the dual vectors ``U``, ``V`` of the
+    edges (``U . (b - a) = V . (c - a) = 1``, ``U . (c - a) = V . (b - a) = U . N = V . N = 0``), and ``const``
+    ``[..., 4]``: ``N . a``, ``U . a``, ``V . a`` and the sign of ``N`` against the outward direction (0 for a
+    degenerate triangle, which no ray can enter). A ray ``o + t d`` meets the plane at ``t = (N.a - N.o) / N.d``,
+    where the barycentric weights of ``b`` and ``c`` are ``U.(o + t d) - U.a`` and ``V.(o + t d) - V.a``.
+    """
+    a, e1, e2 = tri[..., 0, :], tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :]
+    normal = np.cross(e1, e2)
+    area2 = _dot(normal, normal)
+    degenerate = area2 < 1e-30
+    safe = np.where(degenerate, 1.0, area2)[..., None]
+    u = np.cross(e2, normal) / safe
+    v = np.cross(normal, e1) / safe
+    # the mesh is convex around its frame's origin, so a vertex points outwards
+    outward = np.where(degenerate, 0.0, np.sign(_dot(normal, a)))
+    const = np.stack([_dot(normal, a), _dot(u, a), _dot(v, a), outward], -1)
+    return np.stack([normal, u, v], -2), const
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _to_unorm8(rgb: np.ndarray) -> np.ndarray:
+    """Float colour in [0, 1] to the 8-bit framebuffer value (round to nearest, as Mesa converts)."""
+    return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def _materials(model: mujoco.MjModel, moving: np.ndarray) -> tuple[np.ndarray, "_Materials"]:
+    """Those of the ``moving`` geoms that MuJoCo's scene draws (``mjv_updateScene``), and their colours.
+
+    Raises ``ValueError`` for what the raster cannot draw as MuJoCo does: lights, transparent geoms, moving
+    geoms other than spheres and capsules, textures that are not uniform per cube face.
+    """
+    if model.nlight:
+        raise ValueError(f"the raster renderer lights scenes by the headlight only; this model has {model.nlight} "
+                         "lights (use renderer='mujoco')")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    scene = mujoco.MjvScene(model, maxgeom=max(model.ngeom + 10, 100))
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), None, mujoco.MjvCamera(),
+                           mujoco.mjtCatBit.mjCAT_ALL, scene)
+    by_geom = {scene.geoms[k].objid: scene.geoms[k] for k in range(scene.ngeom)
+               if scene.geoms[k].objtype == mujoco.mjtObj.mjOBJ_GEOM}
+    geoms = np.array([g for g in moving if g in by_geom], dtype=np.int64)
+    see_through = [model.geom(g).name or f"geom {g}" for g, geom in by_geom.items()
+                   if g not in set(geoms) and geom.rgba[3] < 0.995]
+    if see_through:  # the moving geoms would be drawn over them instead of blended behind them
+        raise ValueError(f"the raster renderer needs opaque static geoms; {see_through} are transparent "
+                         "(use renderer='mujoco')")
+    rgb, emission, specular, exponent, faces, uniform = [], [], [], [], [], []
+    for g in geoms:
+        name = model.geom(g).name or f"geom {g}"
+        if int(model.geom_type[g]) not in _SUPPORTED_TYPES:
+            raise ValueError(f"the raster renderer draws moving spheres and capsules only; {name!r} is "
+                             f"{mujoco.mjtGeom(model.geom_type[g]).name} (use renderer='mujoco')")
+        geom = by_geom[g]
+        if geom.rgba[3] < 0.995:  # MuJoCo's threshold for its transparent pass
+            raise ValueError(f"the raster renderer draws opaque geoms only; {name!r} has alpha {geom.rgba[3]:.3f}")
+        rgb.append(np.asarray(geom.rgba[:3], float))
+        emission.append(geom.emission * rgb[-1])
+        specular.append(float(geom.specular))
+        exponent.append(128.0 * float(geom.shininess))
+        faces.append(_texture_faces(model, geom.texid, name))
+        uniform.append(bool(geom.texuniform))
+    return geoms, _Materials(np.array(rgb).reshape(-1, 3), np.array(emission).reshape(-1, 3),
+                             np.array(specular), np.array(exponent), np.array(faces).reshape(-1, 6, 3),
+                             np.array(uniform, bool))
+
+
+def _texture_faces(model: mujoco.MjModel, texid: int, name: str) -> np.ndarray:
+    """Colour in [0, 1] of each cube-map face ``[6, 3]`` (+x, -x, +y, -y, +z, -z, MuJoCo's upload order).
+
+    Without a texture all faces are white (GL_MODULATE leaves the lit colour as it is). Each face must be
+    uniform: then inside a face the texture colour is the face's whatever the filtering (MuJoCo samples
+    linearly between mipmaps); only near a seam can MuJoCo's lookup blend two faces (see ``_texel``).
+    """
+    if texid < 0:
+        return np.ones((6, 3))
+    adr, channels = model.tex_adr[texid], model.tex_nchannel[texid]
+    width, height = model.tex_width[texid], model.tex_height[texid]
+    texels = model.tex_data[adr:adr + width * height * channels].reshape(-1, channels)
+    if channels != 3:
+        raise ValueError(f"the raster renderer supports RGB textures only; {name!r}'s has {channels} channels")
+    cube = model.tex_type[texid] == mujoco.mjtTexture.mjTEXTURE_CUBE
+    # a cube map's faces follow each other (or one square image serves all six)
+    faces = texels.reshape(6, -1, 3) if cube and height == 6 * width else texels[None]
+    if not all((face == face[0]).all() for face in faces):
+        raise ValueError(f"the raster renderer supports textures of uniform colour (per cube face) only; "
+                         f"{name!r}'s texture varies (use renderer='mujoco')")
+    colours = np.array([face[0] for face in faces], float) / 255.0
+    return np.broadcast_to(colours, (6, 3)).copy()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Materials:
+    """Per moving primitive: what MuJoCo lights it with and its texture's colour per cube face."""
+
+    rgb: np.ndarray          # [P, 3] ambient and diffuse colour (colour material)
+    emission: np.ndarray     # [P, 3] emission x rgb
+    specular: np.ndarray     # [P]
+    exponent: np.ndarray     # [P] 128 x shininess
+    faces: np.ndarray        # [P, 6, 3] texture colour per cube face (+x, -x, +y, -y, +z, -z)
+    texuniform: np.ndarray   # [P] texture coordinates scaled by the geom's size
