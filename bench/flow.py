@@ -132,7 +132,7 @@ def relative_errors(net: TinyFlowNet, variants: list[str], batch: int, seed: int
 
 def validation_epe(net: TinyFlowNet, variants: list[str], dataset: Path, batch: int = 50) -> dict[str, dict]:
     """Each variant's EPE on the held-out pairs of ``dataset``, and its relative change from float32's EPE."""
-    data = load_pairs(dataset, expected_task=None, split="val")
+    data = load_pairs(dataset, expected_task=None, split="val", max_flow=20.0)  # as flowrl-flow-eval
     results = {}
     for variant in ["fp32", *[v for v in variants if v != "fp32"]]:
         torch._dynamo.reset()

@@ -10,6 +10,7 @@ task: chaser2d
 dataset: data/flow/${task}_gt.h5
 variant: code          # code | paper (Table S3: no upsampled flow into the last layer)
 batch_size: 8
+max_flow: 20           # px: pairs whose exact flow is longer anywhere cross a teleport (a respawn) and are left out
 loss_weighting: code  # code (mean over all pixels) | balanced (static and moving pixels weighted equally)
 precision: float32     # bf16: forward under bf16 autocast, channels-last (~3x faster on CPUs with bf16 units)
 seed: 0

@@ -141,6 +141,8 @@ class FlowPairs:
     pairs: torch.Tensor
     flow: torch.Tensor
     meta: DatasetMeta
+    dropped: int = 0
+    """Pairs left out by ``load_pairs(max_flow=...)``."""
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -152,7 +154,7 @@ def read_meta(path: Path) -> DatasetMeta:
 
 
 def load_pairs(path: Path, expected_task: str | None = None, split: str = "all", val_fraction: float = 0.05,
-               target: str = "flow") -> FlowPairs:
+               target: str = "flow", max_flow: float | None = None) -> FlowPairs:
     """Loads a dataset's pairs into memory.
 
     Args:
@@ -161,6 +163,11 @@ def load_pairs(path: Path, expected_task: str | None = None, split: str = "all",
         split: ``"val"`` = the first ``val_fraction`` of the episodes (the authors held out the first 5% of pairs,
             unshuffled), ``"train"`` = the rest, ``"all"``.
         target: ``"flow"`` (the teacher's) or ``"flow_gt"`` (exact flow, stored for image-only teachers).
+        max_flow: drop the pairs whose target is longer than this many pixels anywhere: pairs across a teleport.
+            When Catcher2d respawns its ball, the exact backward flow of the ball's new pixels points ~80 px back
+            to where it vanished (1.6% of the pairs); no image shows that motion, so no flow estimator, the
+            authors' FlowNet teacher included, can be trained or judged on it. Every real motion of the tasks
+            moves a pixel by a few pixels per step (Chaser2d: < 4 px).
     """
     path = Path(path)
     if split not in ("all", "train", "val"):
@@ -179,4 +186,11 @@ def load_pairs(path: Path, expected_task: str | None = None, split: str = "all",
     prev, cur = frames[:, :-g], frames[:, g:]
     pairs = np.concatenate([prev, cur], axis=2).reshape(-1, 2 * frames.shape[2], *frames.shape[3:])
     flow = flow.reshape(-1, *flow.shape[2:])
-    return FlowPairs(torch.from_numpy(pairs), torch.from_numpy(flow), meta)
+    pairs, flow = torch.from_numpy(pairs), torch.from_numpy(flow)
+    if max_flow is None:
+        return FlowPairs(pairs, flow, meta)
+    if max_flow <= 0:
+        raise ValueError(f"max_flow must be a positive number of pixels (or None), got {max_flow}")
+    views = flow.unflatten(1, (-1, 2))  # [N, V, 2, H, W]
+    keep = torch.linalg.vector_norm(views, dim=2).flatten(1).amax(1) <= max_flow
+    return FlowPairs(pairs[keep], flow[keep], meta, dropped=int((~keep).sum()))

@@ -21,13 +21,17 @@ from flowrl.modules.tinyflownet import load_tinyflownet
 
 
 def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: str | Path, split: str = "val",
-                        panels: int = 4) -> dict[str, float]:
-    """Returns and saves the metrics of ``checkpoint`` on ``split`` of ``dataset``; writes ``panels`` PNGs."""
+                        panels: int = 4, max_flow: float | None = None) -> dict[str, float]:
+    """Returns and saves the metrics of ``checkpoint`` on ``split`` of ``dataset``; writes ``panels`` PNGs.
+
+    ``max_flow`` leaves out the pairs across a teleport, as training does (``load_pairs``).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    data = load_pairs(dataset, split=split)
+    data = load_pairs(dataset, split=split, max_flow=max_flow)
     net, task, _ = load_tinyflownet(checkpoint, expected_task=data.meta.task, expected_in_channels=data.pairs.shape[1])
-    metrics = {"task": task, "split": split, "pairs": len(data), **evaluate(net, data)}
+    metrics = {"task": task, "split": split, "pairs": len(data), "dropped_pairs": data.dropped, "max_flow": max_flow,
+               **evaluate(net, data)}
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     moving = (data.flow.norm(dim=1) > 0.1).flatten(1).sum(1) if data.flow.shape[1] == 2 else \
         (data.flow.abs() > 0.1).flatten(1).sum(1)
@@ -51,7 +55,7 @@ def main() -> None:
 
     @hydra.main(config_path=str(require_config_dir()), config_name="flow_eval", version_base="1.3")
     def run(cfg) -> None:
-        metrics = evaluate_checkpoint(cfg.checkpoint, cfg.dataset, cfg.out_dir, cfg.split, cfg.panels)
+        metrics = evaluate_checkpoint(cfg.checkpoint, cfg.dataset, cfg.out_dir, cfg.split, cfg.panels, cfg.max_flow)
         print(json.dumps(metrics, indent=2))
 
     run()

@@ -78,13 +78,15 @@ PRECISIONS = ("float32", "bf16")
 def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSchedule = FlowSchedule(),
           variant: str = "code", batch_size: int = 8, seed: int = 0, val_every: int = 5000,
           checkpoint_every: int = 5000, loggers=("csv",), resume: bool = True, progress: bool = True,
-          config: dict | None = None, precision: str = "float32", loss_weighting: str = "code") -> dict[str, float]:
+          config: dict | None = None, precision: str = "float32", loss_weighting: str = "code",
+          max_flow: float | None = None) -> dict[str, float]:
     """Trains and returns the final validation metrics; writes ``tinyflownet.pt`` and logs under ``out_dir``.
 
     ``precision="bf16"`` runs the forward pass under bf16 autocast with channels-last tensors (the loss and the
     optimiser stay float32): about 3x the float32 speed on CPUs with bf16 matrix units, at a precision cost that
     ``flowrl-flow-eval`` measures in float32. ``loss_weighting`` is ``flow_loss``'s: ``"code"`` (the authors' mean
     over all pixels) or ``"balanced"`` (static and moving pixels weighted equally; what short CPU schedules need).
+    ``max_flow`` drops the pairs across a teleport from training and validation (``load_pairs``).
     """
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
@@ -93,8 +95,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     bf16 = precision == "bf16"
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    train_data = load_pairs(dataset, expected_task=task, split="train")
-    val_data = load_pairs(dataset, expected_task=task, split="val")
+    train_data = load_pairs(dataset, expected_task=task, split="train", max_flow=max_flow)
+    val_data = load_pairs(dataset, expected_task=task, split="val", max_flow=max_flow)
     torch.manual_seed(seed)
     net = TinyFlowNet(train_data.pairs.shape[1], variant=variant)
     memory_format = torch.channels_last if bf16 else torch.contiguous_format
@@ -111,7 +113,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     meta = {"dataset": str(dataset), "teacher": train_data.meta.teacher, "frame_gap": train_data.meta.frame_gap,
             "train_pairs": len(train_data), "val_pairs": len(val_data), "schedule": dataclasses.asdict(schedule),
             "batch_size": batch_size, "seed": seed, "precision": precision,
-            "loss_weighting": loss_weighting}
+            "loss_weighting": loss_weighting, "max_flow": max_flow,
+            "dropped_pairs": {"train": train_data.dropped, "val": val_data.dropped}}
     bar = tqdm(total=schedule.steps, initial=step, desc=f"TinyFlowNet {task}", unit="step", disable=not progress)
     losses, started = [], time.perf_counter()
     while step < schedule.steps:
@@ -159,7 +162,7 @@ def main() -> None:
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,
                         cfg.seed, cfg.val_every, cfg.checkpoint_every, tuple(cfg.loggers), cfg.resume,
                         config=OmegaConf.to_container(cfg, resolve=True), precision=cfg.precision,
-                        loss_weighting=cfg.loss_weighting)
+                        loss_weighting=cfg.loss_weighting, max_flow=cfg.max_flow)
         print(" ".join(f"{k}={v:.4f}" for k, v in metrics.items()))
 
     run()

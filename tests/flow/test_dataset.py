@@ -120,3 +120,20 @@ def test_real_generation_static_arm_and_moving_ball(tmp_path):
     # A speed in [0.4, 1.0] m/s is 0.7-1.75 px per step at 174.8 px/m and 0.02 s per step.
     speeds = data.flow.norm(dim=1)[moving]
     assert 0.4 * 0.02 * 174.8 * 0.9 < speeds.median() < 1.0 * 0.02 * 174.8 * 1.1
+
+
+def test_max_flow_drops_the_pairs_across_a_teleport(tmp_path, fast):
+    import h5py
+
+    path = make_dataset.generate(tmp_path / "d.h5", "catcher2d", pairs=2 * 250, batch=2, progress=False)
+    with h5py.File(path, "r+") as f:  # a respawn: one pixel of episode 0, step 7 jumps 30 px (flow[t] pairs t-1, t)
+        f["flow"][0, 7, :, 1, 2] = [18.0, 24.0]
+    every, kept = load_pairs(path), load_pairs(path, max_flow=20.0)
+    assert kept.dropped == 1 and len(kept) == len(every) - 1
+    keep = torch.ones(len(every), dtype=torch.bool)
+    keep[6] = False  # pair index of step 7 in episode 0 (frame gap 1: steps 1..250 are pairs 0..249)
+    torch.testing.assert_close(kept.pairs, every.pairs[keep])
+    torch.testing.assert_close(kept.flow, every.flow[keep])
+    assert load_pairs(path, max_flow=31.0).dropped == 0  # |(18, 24)| = 30 px
+    with pytest.raises(ValueError, match="positive number of pixels"):
+        load_pairs(path, max_flow=0)
