@@ -134,21 +134,20 @@ class Arm2dEnv(FlowMujocoEnv):
         return {keys.OBJECT_POSITION: Unbounded(shape=shape, device=self.device),
                 keys.OBJECT_VELOCITY: Unbounded(shape=shape, device=self.device)}
 
-    def _extra_observations(self) -> dict[str, torch.Tensor]:
-        # The physical state of the ball (qpos/qvel), also right after a respawn whose frame is stale (bug 2).
-        qpos, qvel = np.array([d.qpos for d in self.physics]), np.array([d.qvel for d in self.physics])
-        return {keys.OBJECT_POSITION: torch.as_tensor(qpos[:, self._target_qpos], dtype=torch.float32),
-                keys.OBJECT_VELOCITY: torch.as_tensor(qvel[:, self._target_qvel], dtype=torch.float32)}
-
     def _robot_state(self, i: int) -> np.ndarray:
         """[cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y] (spec/envs.md §2.4)."""
         data = self.physics[i]
         q, dq = data.qpos[self._arm_qpos], data.qvel[self._arm_qvel]
         return np.concatenate([np.cos(q), np.sin(q), dq, data.xpos[self._fingertip, :2]])
 
-    def _robot_states(self) -> np.ndarray:
-        """``_robot_state`` of every instance in one pass (the per-instance loop cost ~15 us an instance)."""
-        q = np.array([d.qpos for d in self.physics])[:, self._arm_qpos]
-        dq = np.array([d.qvel for d in self.physics])[:, self._arm_qvel]
+    def _observations(self) -> dict[str, torch.Tensor]:
+        """``_robot_state`` of every instance and the ball's position and velocity, from one pass over the
+        instances' qpos and qvel (a per-instance loop costs ~15 us an instance)."""
+        qpos, qvel = np.array([d.qpos for d in self.physics]), np.array([d.qvel for d in self.physics])
+        q, dq = qpos[:, self._arm_qpos], qvel[:, self._arm_qvel]
         tip = np.array([d.xpos[self._fingertip] for d in self.physics])[:, :2]
-        return np.concatenate([np.cos(q), np.sin(q), dq, tip], axis=1)
+        state = np.concatenate([np.cos(q), np.sin(q), dq, tip], axis=1)
+        # The physical state of the ball (qpos/qvel), also right after a respawn whose frame is stale (bug 2).
+        return {keys.STATE: torch.as_tensor(state, dtype=torch.float32),
+                keys.OBJECT_POSITION: torch.as_tensor(qpos[:, self._target_qpos], dtype=torch.float32),
+                keys.OBJECT_VELOCITY: torch.as_tensor(qvel[:, self._target_qvel], dtype=torch.float32)}

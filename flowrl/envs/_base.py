@@ -65,7 +65,7 @@ class FlowMujocoEnv(EnvBase):
             :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
             spheres and capsules per frame as MuJoCo's meshes and per-vertex lighting would, all instances in
-            one call (~0.2 ms a frame at 84 px in a batch of 8, against ~1.2 ms through MuJoCo on Mesa
+            one call (~0.12 ms a frame at 84 px in a batch of 8, against ~1.2 ms through MuJoCo on Mesa
             llvmpipe). Only for tasks with ``RASTER = True`` and ``render_quality="fast"`` (``ValueError``
             otherwise). ``"auto"`` (default): ``"raster"`` where allowed, else ``"mujoco"``; chosen because
             over random states (tests/envs/test_raster2d.py) 99.9% of the moving objects' pixels equal MuJoCo's
@@ -121,7 +121,11 @@ class FlowMujocoEnv(EnvBase):
         self.renderer = "raster" if use_raster else "mujoco"
         self._high_res_renderer = CameraRenderer(self.model, HIGH_RES_SIZE, quality) if high_res else None
         self._steps = np.zeros(num_envs, dtype=np.int64)
-        self._frames = np.zeros((num_envs, len(self.CAMERAS), render_size, render_size, 3), dtype=np.uint8)
+        # The current frames as `pixels` lays them out (cameras' RGB channels first, in CAMERAS order): the
+        # raster renderer draws into them directly, so an output is one copy of them and not a transposition.
+        self._frames = np.zeros((num_envs, 3 * len(self.CAMERAS), render_size, render_size), dtype=np.uint8)
+        self._gl_frame = np.empty((render_size, render_size, 3), np.uint8)  # what a GL renderer reads back
+        self._emit_high_res = bool(high_res)
         # history[:, 0] is the frame frame_gap steps back, history[:, -1] the current one.
         self._history = np.zeros((num_envs, frame_gap + 1, *self._frames.shape[1:]), np.uint8) if prev_pixels else None
         self._make_specs(high_res, prev_pixels)
@@ -211,7 +215,7 @@ class FlowMujocoEnv(EnvBase):
             outcome = self._advance(i, actions[i])
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
         self._render_instances(np.arange(self.num_envs), self._render_order)
-        self._steps += 1
+        self._steps[:] += 1  # in place: assigning an attribute of an EnvBase costs ~40 us (nn.Module.__setattr__)
         if self._history is not None:
             self._history[:, :-1] = self._history[:, 1:]
             self._history[:, -1] = self._frames
@@ -224,7 +228,8 @@ class FlowMujocoEnv(EnvBase):
         """Renders instance ``i`` into ``self._frames[i]`` with the GL renderer."""
         self._before_render(i)
         for k, camera in enumerate(self.CAMERAS):
-            self._renderer.render(self.physics[i], camera, self._frames[i, k])
+            self._renderer.render(self.physics[i], camera, self._gl_frame)
+            self._frames[i, 3 * k:3 * k + 3] = self._gl_frame.transpose(2, 0, 1)
 
     def _render_instances(self, indices: np.ndarray, order=None) -> None:
         """Renders ``indices`` into ``self._frames``: in one call per camera where the renderer draws batches,
@@ -236,10 +241,12 @@ class FlowMujocoEnv(EnvBase):
             backgrounds = [self._background_key(i) for i in indices]
             every = len(indices) == self.num_envs
             for k, camera in enumerate(self.CAMERAS):
-                out = self._frames[:, k] if every else np.empty((len(indices), *self._frames.shape[2:]), np.uint8)
-                self._renderer.render_batch(datas, camera, out, backgrounds)
+                channels = slice(3 * k, 3 * k + 3)
+                out = self._frames[:, channels] if every else np.empty((len(indices), 3, *self._frames.shape[2:]),
+                                                                        np.uint8)
+                self._renderer.render_batch(datas, camera, out, backgrounds, channels_first=True)
                 if not every:
-                    self._frames[indices, k] = out
+                    self._frames[indices, channels] = out
             return
         for i in (order() if order is not None else indices):
             self._render(i)
@@ -270,25 +277,26 @@ class FlowMujocoEnv(EnvBase):
 
     def _output(self, reward, score, terminated, with_reward: bool) -> TensorDict:
         truncated = self._steps >= self.MAX_STEPS
+        observations = self._observations()
         out = {
-            keys.PIXELS: _channels_first(self._frames),
-            keys.STATE: torch.as_tensor(self._robot_states(), dtype=torch.float32),
+            keys.PIXELS: torch.from_numpy(self._frames.copy()),  # the buffer is redrawn next step
+            keys.STATE: observations.pop(keys.STATE),
             keys.SCORE: torch.as_tensor(score, dtype=torch.float32).unsqueeze(-1),
             keys.TERMINATED: torch.as_tensor(terminated).unsqueeze(-1),
             keys.TRUNCATED: torch.as_tensor(truncated).unsqueeze(-1),
             keys.DONE: torch.as_tensor(terminated | truncated).unsqueeze(-1),
         }
-        out.update(self._extra_observations())
+        out.update(observations)
         if with_reward:
             out[keys.REWARD] = torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1)
         if self._history is not None:
-            out[keys.PIXELS_PREV] = _channels_first(self._history[:, 0])
+            out[keys.PIXELS_PREV] = torch.from_numpy(self._history[:, 0].copy())
         if self._flow is not None:
             out[keys.FLOW_GT] = torch.from_numpy(self._flow.flow.copy())  # the buffer is rewritten next step
-        if keys.PIXELS_HIGH_RES in self.observation_spec.keys():
+        if self._emit_high_res:
             high = np.stack([self.render_high_res(i) for i in range(self.num_envs)])
             out[keys.PIXELS_HIGH_RES] = _channels_first(high)
-        return TensorDict(out, batch_size=self.batch_size).to(self.device)
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         self._renderer.close()
@@ -304,6 +312,11 @@ class FlowMujocoEnv(EnvBase):
     def _extra_observations(self) -> dict[str, torch.Tensor]:
         """Hook: the current values of the keys declared in ``_extra_specs``."""
         return {}
+
+    def _observations(self) -> dict[str, torch.Tensor]:
+        """Hook: ``state`` and the keys of ``_extra_specs`` now; by default from ``_robot_states`` and
+        ``_extra_observations`` (override to read every instance once for both)."""
+        return {keys.STATE: torch.as_tensor(self._robot_states(), dtype=torch.float32), **self._extra_observations()}
 
     def _initialize_episode(self, i: int) -> None:
         raise NotImplementedError

@@ -30,10 +30,14 @@ How. This reimplements what MuJoCo's classic renderer does (``src/render/classic
 
 All instances of a batch are drawn in one call: per kind of primitive (capsules, spheres), one window size of
 pixels around each projection is ray-tested for every instance at once, and only the pixels covered are shaded.
+The cost is numpy's per-call and broadcasting overhead (~200 calls a batch on arrays of a few thousand), so the
+per-pixel arrays are laid out components first (one contiguous array per coordinate) and the static images are
+kept stacked per camera; the arithmetic stays operation for operation what a per-row formulation with einsum and
+matmul computes (their summation orders are reproduced, see ``_dot3``), so the pixels are bit for bit the same.
 Measured against MuJoCo (tests/envs/test_raster2d.py): 99.9% of the moving objects' pixels identical in
 Chaser2d and Catcher2d, the rest edge pixels whose centres lie within ~0.01 px of a mesh edge, where the two
-rasterisers' sub-pixel rules differ; ~0.2 ms of CPU a frame at 84 px in batches of 8 (numpy call overhead
-dominates: a batch of one costs ~0.6 ms).
+rasterisers' sub-pixel rules differ; ~0.12 ms of CPU a frame at 84 px in batches of 8, the multi-texture ball
+included (a batch of one costs ~0.5 ms).
 """
 
 from __future__ import annotations
@@ -126,16 +130,19 @@ class _Tessellation:
         self.facets = np.asarray(rows, dtype=np.int64).reshape(-1, 4)
         self._around_capsule, self._around_sphere = self._around(False), self._around(True)
 
-    def facet_of(self, local: np.ndarray, radius: np.ndarray, halflen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(row, slice) of the facet over each local point ``[M, 3]`` on capsules of ``radius``, ``halflen`` ``[M]``."""
-        az = np.arctan2(local[:, 1], local[:, 0]) % (2 * np.pi)
+    def facet_of(self, local: np.ndarray, radius: np.ndarray, halflen: np.ndarray,
+                 safe_halflen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(row, slice) of the facet over each local point ``[3, M]`` (components first) on capsules of ``radius``,
+        ``halflen`` ``[M]``; ``safe_halflen`` is ``halflen`` with 1 for a sphere's 0."""
+        x, y, z = local
+        az = np.arctan2(y, x) % (2 * np.pi)
         j = np.minimum((az * (self.slices / (2 * np.pi))).astype(np.int64), self.slices - 1)
-        z = local[:, 2]
-        along = (z / np.where(halflen > 0, halflen, 1.0) + 1.0) * (self.cyl_stacks / 2)
-        row_cyl = self.cap_stacks + np.clip(along.astype(np.int64), 0, self.cyl_stacks - 1)
-        stack = np.maximum(np.searchsorted(self._sin_el, (np.abs(z) - halflen) / radius, side="right") - 1, 0)
+        along = (z / safe_halflen + 1.0) * (self.cyl_stacks / 2)
+        row_cyl = self.cap_stacks + np.minimum(np.maximum(along.astype(np.int64), 0), self.cyl_stacks - 1)
+        abs_z = np.abs(z)
+        stack = np.maximum(np.searchsorted(self._sin_el, (abs_z - halflen) / radius, side="right") - 1, 0)
         row_cap = np.where(z >= 0, self.cap_stacks + self.cyl_stacks + stack, self.cap_stacks - 1 - stack)
-        return np.where(np.abs(z) < halflen, row_cyl, row_cap), j
+        return np.where(abs_z < halflen, row_cyl, row_cap), j
 
     def neighbourhood(self, facet: np.ndarray, sphere: np.ndarray) -> np.ndarray:
         """Facet ids ``[M, 9]`` of the 3 x 3 facets around each facet id; a sphere's caps meet at its equator."""
@@ -200,11 +207,10 @@ class Raster2dRenderer:
         self._texcoords = np.stack(np.broadcast_arrays(mesh.xy[:, 0], mesh.xy[:, 1], obj_z), -1) * scale
         # per primitive and facet, its two triangles' ray-test data, flat [P * F, ...]; their vertex ids [F * 2, 3]
         planes, const = _triangle_planes(self._vertices[:, mesh.facets[:, _QUAD_SPLIT]])
-        self._tri_planes, self._tri_const = planes.reshape(-1, 2, 3, 3), const.reshape(-1, 2, 4)
+        self._tri_planes = planes.reshape(-1, 2, 3, 3)
         self._tri_vertices = mesh.facets[:, _QUAD_SPLIT].reshape(-1, 3)
         # primitives whose windows are alike are ray-tested together: the capsules, and the spheres
         self._groups = [np.flatnonzero(self._halflen > 0), np.flatnonzero(self._halflen == 0)]
-        self._group_rows: dict[int, list[np.ndarray]] = {}
         headlight = model.vis.headlight
         if headlight.active:
             self._ambient = np.asarray(headlight.ambient, float)
@@ -220,8 +226,24 @@ class Raster2dRenderer:
         self._static_model = copy.copy(model)
         self._static_model.geom_group[moving] = HIDDEN_GROUP
         self._static_renderer: CameraRenderer | None = None
-        self._backgrounds: dict[tuple[str, Hashable], tuple[np.ndarray, np.ndarray]] = {}
+        self._static_tables: dict[str, _Statics] = {}
         self._cameras: dict[str, _Camera] = {}
+        # Tables in the layouts the per-frame code reads (components first: see _draw_moving).
+        contiguous = len(self._geoms) and (np.diff(self._geoms) == 1).all()
+        self._geom_index = slice(self._geoms[0], self._geoms[-1] + 1) if contiguous else self._geoms
+        self._safe_halflen = np.where(self._halflen > 0, self._halflen, 1.0)
+        self._normal_t = np.ascontiguousarray(mesh.normal.T)                            # [3, V]
+        self._vertices_t = np.ascontiguousarray(self._vertices_flat.T)                  # [3, P * V]
+        self._texcoords_t = np.ascontiguousarray(self._texcoords.reshape(-1, 3).T)     # [3, P * V]
+        self._tri_const_t = np.ascontiguousarray(const.reshape(-1, 4).T)               # [4, P * F * 2]
+        self._tri_vertices_t = np.ascontiguousarray(self._tri_vertices.T)              # [3, F * 2]
+        self._faces_t = np.ascontiguousarray(self._material.faces[:, 0].T)             # [3, P]
+        self._faces_flat_t = np.ascontiguousarray(self._material.faces.reshape(-1, 3).T)  # [3, P * 6]
+        self._rgb_t = np.ascontiguousarray(self._material.rgb.T)                        # [3, P]
+        self._emission_t = np.ascontiguousarray(self._material.emission.T)              # [3, P]
+        self._white = bool((self._material.faces == 1.0).all())
+        self._never_clamps_all = bool(self._never_clamps.all())
+        self._batches: dict[int, _Batch] = {}
 
     # ------------------------------------------------------------------ CameraRenderer interface
     def render(self, data: mujoco.MjData, camera: str, out: np.ndarray, background: Hashable = 0) -> None:
@@ -229,23 +251,39 @@ class Raster2dRenderer:
         self.render_batch([data], camera, out[None], [background])
 
     def render_batch(self, datas: Sequence[mujoco.MjData], camera: str, out: np.ndarray,
-                     backgrounds: Sequence[Hashable] | None = None) -> None:
-        """Draws ``camera`` for every ``datas[b]`` into ``out[b]`` (uint8 ``[B, size, size, 3]``, a view is fine).
+                     backgrounds: Sequence[Hashable] | None = None, channels_first: bool = False) -> None:
+        """Draws ``camera`` for every ``datas[b]`` into ``out[b]`` (uint8 ``[B, size, size, 3]``, or ``[B, 3, size, size]``
+        with ``channels_first``; a view is fine).
 
         ``backgrounds[b]`` is the key of instance ``b``'s static scene (see ``paint_background``); default 0.
         """
         n, s = len(datas), self.size
         backgrounds = [0] * n if backgrounds is None else list(backgrounds)
-        if len(backgrounds) != n or out.shape != (n, s, s, 3):
-            raise ValueError(f"render_batch needs out of shape {(n, s, s, 3)} and one background per data, "
+        shape = (n, 3, s, s) if channels_first else (n, s, s, 3)
+        if len(backgrounds) != n or out.shape != shape:
+            raise ValueError(f"render_batch needs out of shape {shape} and one background per data, "
                              f"got {out.shape} and {len(backgrounds)} backgrounds")
         cam = self._camera(camera)
-        statics = [self._background(camera, key) for key in backgrounds]
-        color = np.stack([rgb for rgb, _ in statics]).reshape(n * s * s, 3)
-        depth = np.stack([z for _, z in statics]).reshape(n * s * s)
+        statics = self._statics(camera, backgrounds)
+        which = np.array([statics.index[key] for key in backgrounds], np.int64)
+        # the moving geoms are drawn straight into out (into a scratch image where out is a strided view)
+        image = out if out.flags.c_contiguous else np.empty(shape, np.uint8)
+        static_rgb = statics.rgb_channels_first if channels_first else statics.rgb
+        if n and (which == which[0]).all():
+            image[...] = static_rgb[which[0]]
+        else:
+            np.take(static_rgb, which, axis=0, out=image, mode="clip")  # keys are valid: no bounds check
         if len(self._geoms) and n:
-            self._draw_moving(datas, cam, color, depth)
-        out[...] = color.reshape(n, s, s, 3)
+            drawn = self._draw_moving(datas, cam, statics.depth, which)
+            if drawn is not None:
+                flat, rgb = drawn                      # flat pixel ids (instance * s * s + pixel), colours [3, M]
+                if channels_first:   # channel c of pixel q of instance b sits at (3 b + c) s s + q
+                    flat = flat + (2 * s * s) * (flat // (s * s))
+                    image.reshape(-1)[flat + (s * s) * _CHANNELS[:, None]] = rgb
+                else:
+                    image.reshape(-1, 3)[flat] = rgb.T
+        if image is not out:
+            out[...] = image
 
     def render_segmentation_depth(self, data: mujoco.MjData, camera: str, ids_out: np.ndarray,
                                   depth_out: np.ndarray) -> None:
@@ -284,80 +322,124 @@ class Raster2dRenderer:
             self._cameras[name] = _Camera(data.cam_xpos[cam].copy(), basis, float(self.size / 2 / tan), x, y)
         return self._cameras[name]
 
+    def _statics(self, camera: str, keys: Sequence[Hashable]) -> "_Statics":
+        """The static scenes of ``camera`` drawn so far, stacked; those of ``keys`` not seen yet are drawn first."""
+        statics = self._static_tables.get(camera)
+        if statics is None or any(key not in statics.index for key in keys):
+            index = {} if statics is None else dict(statics.index)
+            rgbs = [] if statics is None else [statics.rgb]
+            depths = [] if statics is None else [statics.depth]
+            for key in dict.fromkeys(keys):
+                if key not in index:
+                    rgb, depth = self._background(camera, key)
+                    index[key] = len(index)
+                    rgbs.append(rgb[None])
+                    depths.append(depth.reshape(-1))
+            rgb = np.concatenate(rgbs)
+            statics = _Statics(index, rgb, np.ascontiguousarray(rgb.transpose(0, 3, 1, 2)), np.concatenate(depths))
+            self._static_tables[camera] = statics
+        return statics
+
     def _background(self, camera: str, key: Hashable) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's image and metric z-depth (far plane where nothing is drawn) of everything static."""
-        if (camera, key) not in self._backgrounds:
-            model, s = self._static_model, self.size
-            if self._paint is not None:
-                self._paint(model, key)
-            if self._static_renderer is None:
-                self._static_renderer = CameraRenderer(model, s, self.quality)
-            elif self._paint is not None:
-                for texture in range(model.ntex):  # the GL copies of the textures predate this painting
-                    self._static_renderer.upload_texture(texture)
-            data = mujoco.MjData(model)
-            mujoco.mj_forward(model, data)
-            rgb = np.empty((s, s, 3), np.uint8)
-            ids, depth = np.empty((s, s, 2), np.int32), np.empty((s, s), np.float32)
-            self._static_renderer.render(data, camera, rgb)
-            self._static_renderer.render_segmentation_depth(data, camera, ids, depth)
-            self._backgrounds[(camera, key)] = (rgb, depth.astype(float))
-        return self._backgrounds[(camera, key)]
+        model, s = self._static_model, self.size
+        if self._paint is not None:
+            self._paint(model, key)
+        if self._static_renderer is None:
+            self._static_renderer = CameraRenderer(model, s, self.quality)
+        elif self._paint is not None:
+            for texture in range(model.ntex):  # the GL copies of the textures predate this painting
+                self._static_renderer.upload_texture(texture)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        rgb = np.empty((s, s, 3), np.uint8)
+        ids, depth = np.empty((s, s, 2), np.int32), np.empty((s, s), np.float32)
+        self._static_renderer.render(data, camera, rgb)
+        self._static_renderer.render_segmentation_depth(data, camera, ids, depth)
+        return rgb, depth.astype(float)
+
+    def _batch(self, n: int) -> "_Batch":
+        """The row tables of a batch of ``n`` instances (made once per batch size)."""
+        if n not in self._batches:
+            prim = np.tile(np.arange(len(self._geoms)), n)
+            self._batches[n] = _Batch(
+                prim=prim, instance=np.repeat(np.arange(n), len(self._geoms)),
+                radius=self._radius.take(prim), halflen=self._halflen.take(prim),
+                safe_halflen=self._safe_halflen.take(prim),
+                groups=[np.flatnonzero(np.isin(prim, g)) for g in self._groups if len(g)],
+                depth=np.empty(n * self.size * self.size))
+        return self._batches[n]
 
     # ------------------------------------------------------------------ moving geoms
-    def _draw_moving(self, datas, cam: _Camera, color: np.ndarray, depth: np.ndarray) -> None:
-        """Draws every moving primitive of every instance over the static ``color``/``depth`` (flat, in place).
+    def _draw_moving(self, datas, cam: _Camera, static_depth: np.ndarray, which: np.ndarray):
+        """The pixels where a moving primitive of an instance is in front of its static scene, and their colours.
+
+        ``static_depth`` holds the static scenes' depth (flat, scene after scene), ``which`` each instance's scene.
+        Returns the flat pixel ids (``instance * size * size + pixel``) ``[M]`` and their 8-bit colours ``[3, M]``,
+        or ``None`` where no moving geom is in sight; where ids repeat (equal depths), the last one is drawn.
 
         One row per (instance, primitive). Rays are handled in each primitive's frame: there the mesh is a
         constant table, and the ray of pixel (r, c) is ``x[c] * frame[:, 0] + y[r] * frame[:, 1] + frame[:, 2]``.
+        Per fragment (pixel of a row) the vectors are stored components first (``[3, M]``) so that each array
+        operation runs over contiguous fragments (the step is dominated by numpy's per-call and broadcasting
+        overhead); each value still comes from the same floating-point operations in the same order, the sums
+        of products included (numpy's einsum adds a 3-term product ``(p0 + p2) + p1`` when the summed axis is
+        the contiguous one, see ``_dot3``), so the image is bit for bit the one of a per-row formulation
+        (checked against it over random states when this layout was introduced).
         """
-        n, n_prim, s = len(datas), len(self._geoms), self.size
-        centre = np.stack([d.geom_xpos[self._geoms] for d in datas]).reshape(-1, 3)            # [R, 3]
-        rot = np.stack([d.geom_xmat[self._geoms] for d in datas]).reshape(-1, 3, 3)           # [R, 3, 3]
+        n, s = len(datas), self.size
+        batch = self._batch(n)
+        centre = np.concatenate([d.geom_xpos[self._geom_index] for d in datas])                 # [R, 3]
+        rot = np.concatenate([d.geom_xmat[self._geom_index] for d in datas]).reshape(-1, 3, 3)  # [R, 3, 3]
         offset = cam.pos - centre                      # camera relative to the primitive, world axes
-        rows = _Rows(prim=np.tile(np.arange(n_prim), n), instance=np.repeat(np.arange(n), n_prim),
-                     origin=np.einsum("ri,rij->rj", offset, rot),                # camera in the primitive's frame
+        rows = _Rows(origin=np.einsum("ri,rij->rj", offset, rot),                # camera in the primitive's frame
                      frame=np.swapaxes(rot, 1, 2) @ cam.basis.T,                 # camera axes in its frame
                      axis_cam=rot[:, :, 2] @ cam.basis.T,                        # primitive axis in camera axes
                      offset_cam=offset @ cam.basis.T)
-        windows = self._windows(rows, cam)
-        if n not in self._group_rows:  # row ids of each group, for this batch size
-            self._group_rows[n] = [np.flatnonzero(np.isin(rows.prim, g)) for g in self._groups if len(g)]
-        found = [self._cover(idx, rows, cam, windows) for idx in self._group_rows[n]]
+        windows = self._windows(rows, batch, cam)
+        found = [self._cover(idx, rows, cam, windows) for idx in batch.groups]
         row = np.concatenate([f[0] for f in found])
         if not len(row):
-            return
+            return None
         pr, pc, t = (np.concatenate([f[k] for f in found]) for k in (1, 2, 3))
-        p = rows.prim.take(row)
-        origin = rows.origin.take(row, axis=0)
-        frame = rows.frame.take(row, axis=0)
-        ray = cam.x.take(pc)[:, None] * frame[:, :, 0] + cam.y.take(pr)[:, None] * frame[:, :, 1] + frame[:, :, 2]
-        facet_row, slice_ = self._mesh.facet_of(origin + t[:, None] * ray, self._radius.take(p),
-                                                self._halflen.take(p))
-        t, ids, weights = self._cross((facet_row * self._mesh.slices + slice_)[:, None], p, origin, ray)
+        p, instance = batch.prim.take(row), batch.instance.take(row)
+        origin = rows.origin.T.take(row, axis=1)                                                  # [3, M]
+        axes = rows.frame.transpose(2, 1, 0).take(row, axis=2)                    # [camera axis, 3, M]
+        ray = cam.x.take(pc) * axes[0] + cam.y.take(pr) * axes[1] + axes[2]                       # [3, M]
+        halflen = batch.halflen.take(row)
+        facet_row, slice_ = self._mesh.facet_of(origin + t * ray, batch.radius.take(row), halflen,
+                                                batch.safe_halflen.take(row))
+        facet = facet_row * self._mesh.slices + slice_
+        pair = np.empty((len(row), 3, 2))            # (ray, origin) per fragment, as the triangle test takes them
+        pair[:, :, 0], pair[:, :, 1] = ray.T, origin.T
+        t, ids, weights = self._cross(facet[:, None], p, pair)
         # Near the outline the exact surface and the inscribed mesh part ways: the ray may cross a neighbouring
         # facet, or none (OpenGL then draws nothing there).
         redo = np.flatnonzero(t == np.inf)
         if len(redo):
-            facet = facet_row[redo] * self._mesh.slices + slice_[redo]
-            around = self._mesh.neighbourhood(facet, self._halflen[p[redo]] == 0)
-            t[redo], ids[redo], weights[redo] = self._cross(around, p[redo], origin[redo], ray[redo])
-        flat = rows.instance.take(row) * (s * s) + pr * s + pc
+            around = self._mesh.neighbourhood(facet.take(redo), halflen.take(redo) == 0)
+            t[redo], ids[:, redo], weights[:, redo] = self._cross(around, p.take(redo), pair.take(redo, axis=0))
+        pixel = pr * s + pc
+        flat = instance * (s * s) + pixel
         # The nearest surface per pixel, static ones included: a moving geom wins a tie (it is drawn later).
-        # t is inf off the mesh, and the cached depth is finite (the far plane where nothing static is).
+        # t is inf off the mesh, and the cached depth is finite (the far plane where nothing static is). Only
+        # the covered pixels of the depth buffer are read, so only they are filled in.
+        depth = batch.depth
+        depth[flat] = static_depth.take(which.take(instance) * (s * s) + pixel)
         np.minimum.at(depth, flat, t)
         pick = np.flatnonzero(t == depth.take(flat))
-        p, ids, weights, flat = p.take(pick), ids.take(pick, axis=0), weights.take(pick, axis=0), flat[pick]
-        rgb = self._gouraud(ids, weights, p, origin.take(pick, axis=0), -frame[:, :, 2].take(pick, axis=0))
-        color[flat] = _to_unorm8(rgb * self._texel(ids, weights, p))
+        p, ids, weights, flat = p.take(pick), ids.take(pick, axis=1), weights.take(pick, axis=1), flat.take(pick)
+        rgb = self._gouraud(ids, weights, p, origin.take(pick, axis=1), -axes[2].take(pick, axis=1))
+        texel = self._texel(ids, weights, p)
+        return flat, _to_unorm8(rgb if texel is None else rgb * texel)
 
-    def _windows(self, rows: "_Rows", cam: _Camera):
+    def _windows(self, rows: "_Rows", batch: "_Batch", cam: _Camera):
         """Per row, the first pixel column and row and the width and height of a box covering its projection."""
         s = self.size
-        radius, halflen = self._radius.take(rows.prim), self._halflen.take(rows.prim)
+        radius, halflen = batch.radius, batch.halflen
         # the segment's ends in camera axes (right, up, forward)
         half_segment = (halflen[:, None] * rows.axis_cam)[:, None, :]
-        ends = -rows.offset_cam[:, None, :] + np.array([1.0, -1.0])[:, None] * half_segment
+        ends = -rows.offset_cam[:, None, :] + _PLUS_MINUS[:, None] * half_segment
         depth = ends[..., 2]                                                  # [R, 2]
         near = depth.min(1) - radius
         if not (near > 1e-9).all():
@@ -367,15 +449,16 @@ class Raster2dRenderer:
         # sin b = r / distance, i.e. r f / (depth cos a) to first order: pad by that, at the nearest depth and
         # the largest angle of the two ends, plus a margin for the second-order term.
         pad = (radius * cam.focal / near)[:, None] * np.sqrt(1.0 + (tan * tan).max(1)) * 1.05 + 0.05   # [R, 2]
-        centre_px = np.array([1.0, -1.0]) * cam.focal * tan + s / 2          # (column, row) coordinates
-        lo = np.clip(np.floor(centre_px.min(1) - pad), 0, s)
-        hi = np.clip(np.ceil(centre_px.max(1) + pad), 0, s)
+        centre_px = _PLUS_MINUS * cam.focal * tan + s / 2                    # (column, row) coordinates
+        lo = np.minimum(np.maximum(np.floor(centre_px.min(1) - pad), 0), s)
+        hi = np.minimum(np.maximum(np.ceil(centre_px.max(1) + pad), 0), s)
         return lo.astype(np.int64), (hi - lo).astype(np.int64), radius, halflen
 
     def _cover(self, idx: np.ndarray, rows: "_Rows", cam: _Camera, windows):
         """Pixel centres whose ray meets the exact primitive of rows ``idx``: (row, pixel row, column, ray t).
 
-        All rows share one window size (the largest box among them), so the test is one array pass.
+        All rows share one window size (the largest box among them), so the test is one array pass; for
+        capsules only the rays that meet the infinite cylinder around the axis go on to the full test.
         """
         s = self.size
         lo, size, radius, halflen = (a.take(idx, axis=0) for a in windows)
@@ -389,123 +472,189 @@ class Raster2dRenderer:
         col = lambda a: a[:, None, None]  # noqa: E731 - per-row scalars against the window
         d_off = x * col(offset[:, 0]) + y * col(offset[:, 1]) + col(offset[:, 2])  # ray . (camera - centre)
         d_d = x * x + y * y + 1.0
-        o_o, r2 = col(np.einsum("ri,ri->r", offset, offset)), col(radius * radius)
+        o_o, r2 = np.einsum("ri,ri->r", offset, offset), radius * radius
         if not (halflen > 0).any():                                   # spheres
-            disc = d_off * d_off - d_d * (o_o - r2)
+            disc = d_off * d_off - d_d * col(o_o - r2)
             t = (-d_off - np.sqrt(np.maximum(disc, 0.0))) / d_d
-            hit = disc >= 0
+            found = np.flatnonzero((disc >= 0) & (t > 0))
+            t = t.reshape(-1).take(found)
         else:
-            # capsule: first the infinite cylinder around the axis (missing it misses the capsule); where it is
-            # entered beyond an end, the ray can only enter through that end's sphere
-            d_axis = x * col(axis[:, 0]) + y * col(axis[:, 1]) + col(axis[:, 2])      # ray . axis
-            o_axis, hl = col(np.einsum("ri,ri->r", offset, axis)), col(halflen)
-            a = d_d - d_axis * d_axis
-            b = d_off - o_axis * d_axis
-            disc = b * b - a * (o_o - o_axis * o_axis - r2)
-            # a ray along the axis (a -> 0) enters "at infinity", which selects the end facing the camera
-            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-                t = (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, 1e-300)
-                along = o_axis + t * d_axis
-            end = np.clip(along, -hl, hl)                              # the end sphere's centre where beyond
-            b_end = d_off - end * d_axis
-            disc_end = b_end * b_end - d_d * (o_o - 2 * end * o_axis + end * end - r2)
-            t_end = (-b_end - np.sqrt(np.maximum(disc_end, 0.0))) / d_d
-            on_side = np.abs(along) <= hl
-            hit = (disc >= 0) & (on_side | (disc_end >= 0))
-            t = np.where(on_side, t, t_end)
-        r, i, j = np.nonzero(hit & (t > 0))
-        return idx.take(r), pix_rows[r, i], cols[r, j], t[r, i, j]
+            found, t = _cover_capsules(x, y, axis, offset, d_off, d_d, o_o, r2, halflen)
+        r, rest = np.divmod(found, h * w)
+        i, j = np.divmod(rest, w)
+        return idx.take(r), pix_rows[r, i], cols[r, j], t
 
-    def _cross(self, facets: np.ndarray, p: np.ndarray, origin: np.ndarray, ray: np.ndarray):
-        """Where each ray ``origin + t ray`` (``[M, 3]``, primitive frame) enters the mesh via ``facets`` ``[M, K]``.
+    def _cross(self, facets: np.ndarray, p: np.ndarray, pair: np.ndarray):
+        """Where each ray enters the mesh via ``facets`` ``[M, K]``; ``pair`` ``[M, 3, 2]`` holds each ray's direction
+        and origin (``[:, :, 0]``, ``[:, :, 1]``) in its primitive's frame.
 
         Returns ``t`` ``[M]`` (inf where no candidate triangle is crossed from outside), the three vertex ids of
-        the crossed triangle ``[M, 3]`` and their barycentric weights ``[M, 3]``.
+        the crossed triangle ``[3, M]`` and their barycentric weights ``[3, M]``. The candidates are laid out
+        triangles first (``[2K, M]``), so that each operation runs over contiguous fragments.
         """
         m, k = facets.shape
-        which = (p[:, None] * len(self._mesh.facets) + facets).ravel()                   # [M K] into the tables
+        n_facets = len(self._mesh.facets)
+        which = (p[:, None] * n_facets + facets).ravel()                                 # [M K] into the tables
         planes = self._tri_planes.take(which, axis=0).reshape(m, 6 * k, 3)           # N, U, V per triangle
-        const = self._tri_const.take(which, axis=0).reshape(m, 2 * k, 4)             # N.a, U.a, V.a, front
-        proj = (planes @ np.stack([ray, origin], -1)).reshape(m, 2 * k, 3, 2)             # (N, U, V) . (ray, o)
-        n_ray = proj[:, :, 0, 0]
-        front = n_ray * const[:, :, 3] < 0             # entering: against the outward normal
-        t = (const[:, :, 0] - proj[:, :, 0, 1]) / np.where(front, n_ray, 1.0)
-        u = proj[:, :, 1, 1] + t * proj[:, :, 1, 0] - const[:, :, 1]
-        v = proj[:, :, 2, 1] + t * proj[:, :, 2, 0] - const[:, :, 2]
+        # (N, U, V) . (ray, o): a matmul (numpy's is BLAS's fused multiply-adds, which no ufunc reproduces)
+        n_ray, n_o, u_ray, u_o, v_ray, v_o = np.ascontiguousarray((planes @ pair).reshape(m, 2 * k, 6).T)
+        triangle = np.empty((k, 2, m), np.int64)                                      # [2K, M] ids in the mesh
+        triangle[:, 0] = 2 * facets.T
+        triangle[:, 1] = triangle[:, 0] + 1
+        triangle = triangle.reshape(2 * k, m)
+        c_n, c_u, c_v, outward = self._tri_const_t.take(triangle + (2 * n_facets) * p, axis=1)  # N.a, U.a, V.a
+        front = n_ray * outward < 0                    # entering: against the outward normal
+        t = (c_n - n_o) / np.where(front, n_ray, 1.0)
+        u = u_o + t * u_ray - c_u
+        v = v_o + t * v_ray - c_v
         slack = _BARYCENTRIC_SLACK
         valid = front & (u >= -slack) & (v >= -slack) & (u + v <= 1 + slack) & (t > 0)
-        t = np.where(valid, t, np.inf)                                                     # [M, 2K]
-        best = np.argmin(t, 1)
-        rows = np.arange(m)
-        ids = self._tri_vertices.take(facets[rows, best // 2] * 2 + best % 2, axis=0)  # [M, 3]
-        u, v = u[rows, best], v[rows, best]
-        return t[rows, best], ids, np.stack([1.0 - u - v, u, v], 1)
+        t = np.where(valid, t, np.inf)                                                     # [2K, M]
+        # the nearest crossing, the first of equals (t is never NaN: invalid crossings are inf)
+        nearest = (t[1] < t[0]).astype(np.int64) if k == 1 else np.argmin(t, 0)
+        pick = nearest * m + np.arange(m)
+        ids = self._tri_vertices_t.take(triangle.take(pick), axis=1)                       # [3, M]
+        weights = np.empty((3, m))
+        weights[1], weights[2] = u.take(pick), v.take(pick)
+        weights[0] = 1.0 - weights[1] - weights[2]
+        return t.take(pick), ids, weights
 
-    def _texel(self, ids: np.ndarray, weights: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Texture colour ``[M, 3]`` of each fragment: that of the cube face its texture coordinate selects.
+    def _texel(self, ids: np.ndarray, weights: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """Texture colour ``[3, M]`` of each fragment: that of the cube face its texture coordinate selects
+        (``None`` where every texture is white, which leaves the lit colour as it is).
 
         MuJoCo generates cube-map coordinates from the unit shape's object coordinates (GL_OBJECT_LINEAR,
         times the geom's size with ``texuniform``); OpenGL interpolates them and picks the face of the largest
         component. (At 84 px MuJoCo's mipmapped, seam-blending lookup mixes neighbouring faces over a pixel's
-        footprint; this picks the one face, the measured difference is in tests/envs/test_raster2d.py.)
+        footprint; this picks the one face, the measured difference is in tests/envs/test_raster2d.py.) Only
+        the fragments of primitives whose faces differ look a face up.
         """
-        if not self._per_face.any():
-            return self._material.faces[:, 0].take(p, axis=0)
-        faces = self._material.faces[p]                                                  # [M, 6, 3]
-        obj = np.einsum("mk,mki->mi", weights, self._texcoords[p[:, None], ids])
-        axis = np.argmax(np.abs(obj), 1)
-        rows = np.arange(len(obj))
-        return faces[rows, 2 * axis + (obj[rows, axis] < 0)]
+        if self._white:
+            return None
+        texel = self._faces_t.take(p, axis=1)                                      # [3, M]
+        per_face = np.flatnonzero(self._per_face.take(p)) if self._per_face.any() else ()
+        if len(per_face):
+            p = p.take(per_face)
+            corners = self._texcoords_t.take(ids.take(per_face, axis=1) + p * self._mesh.vertex_count, axis=1)
+            w = weights.take(per_face, axis=1)
+            obj = (w[0] * corners[:, 0] + w[1] * corners[:, 1]) + w[2] * corners[:, 2]       # [3, S], einsum's sum
+            axis = np.argmax(np.abs(obj), 0)
+            negative = obj[axis, np.arange(len(p))] < 0
+            texel[:, per_face] = self._faces_flat_t.take(6 * p + 2 * axis + negative, axis=1)
+        return texel
 
     def _gouraud(self, ids, weights, p, camera, to_light) -> np.ndarray:
-        """Interpolated vertex colours ``[M, 3]`` of triangles ``ids`` ``[M, 3]`` at barycentric ``weights``.
+        """Interpolated vertex colours ``[3, M]`` of triangles ``ids`` ``[3, M]`` at barycentric ``weights`` ``[3, M]``.
 
-        OpenGL 1.x lighting per vertex, as MuJoCo sets it up; all vectors in the primitive's frame: ``camera``
-        ``[M, 3]`` is the eye (local viewer), ``to_light`` ``[M, 3]`` the headlight's GL_POSITION (w = 0: the
-        direction towards it). Each vertex colour is ``emission + rgb (ambient + diffuse max(n.l, 0)) +
-        specular [n.l > 0] max(n.h, 0)^exponent``, clamped to [0, 1]. Where no colour can reach 1 (checked per
+        OpenGL 1.x lighting per vertex, as MuJoCo sets it up; all vectors in the primitive's frame, components
+        first: ``camera`` ``[3, M]`` is the eye (local viewer), ``to_light`` ``[3, M]`` the headlight's GL_POSITION
+        (w = 0: the direction towards it). Each vertex colour is ``emission + rgb (ambient + diffuse max(n.l, 0))
+        + specular [n.l > 0] max(n.h, 0)^exponent``, clamped to [0, 1]. Where no colour can reach 1 (checked per
         primitive at construction) the clamp is idle, and interpolating the two scalar lighting factors gives
         the same colour as interpolating the three vertex colours.
         """
         mat = self._material
-        normal = self._mesh.normal.take(ids, axis=0)                                  # [M, 3, 3]
-        vertex = self._vertices_flat.take(ids + (p * self._mesh.vertex_count)[:, None], axis=0)
-        rgb, emission = mat.rgb.take(p, axis=0), mat.emission.take(p, axis=0)
+        rgb, emission = self._rgb_t.take(p, axis=1), self._emission_t.take(p, axis=1)        # [3, M]
+        ambient, diffuse_light, specular_light = self._ambient[:, None], self._diffuse[:, None], self._specular[:, None]
         if not self._lit:
-            return emission + rgb * self._ambient
-        n_dot_l = np.einsum("mki,mi->mk", normal, to_light)
+            return emission + rgb * ambient
+        normal = self._normal_t.take(ids, axis=1)                                 # [3, 3 corners, M]
+        vertex = self._vertices_t.take(ids + p * self._mesh.vertex_count, axis=1)
+        n_dot_l = _dot3(normal, to_light)                                          # [3 corners, M]
         view = camera[:, None, :] - vertex
-        inv_len = 1.0 / np.sqrt(np.einsum("mki,mki->mk", view, view))
+        inv_len = 1.0 / np.sqrt(_dot3(view, view))
         # h = (v + l) / |v + l| with |v + l|^2 = 2 + 2 v.l for unit v and l
-        n_dot_h = ((np.einsum("mki,mki->mk", normal, view) * inv_len + n_dot_l)
-                   / np.sqrt(2.0 + 2.0 * np.einsum("mki,mi->mk", view, to_light) * inv_len))
-        spec = np.where(n_dot_l > 0, np.maximum(n_dot_h, 0.0) ** mat.exponent.take(p)[:, None], 0.0)
+        n_dot_h = ((_dot3(normal, view) * inv_len + n_dot_l)
+                   / np.sqrt(2.0 + 2.0 * _dot3(view, to_light) * inv_len))
+        spec = np.where(n_dot_l > 0, np.maximum(n_dot_h, 0.0) ** mat.exponent.take(p), 0.0)
         diffuse = np.maximum(n_dot_l, 0.0)
-        specular = mat.specular.take(p)[:, None]
-        if self._never_clamps[p].all():
-            dif, spc = np.einsum("mk,mk->m", weights, diffuse), np.einsum("mk,mk->m", weights, spec)
-            return (emission + rgb * (self._ambient + self._diffuse * dif[:, None])
-                    + (specular * spc[:, None]) * self._specular)
-        lit = np.clip(emission[:, None, :] + rgb[:, None, :] * (self._ambient + self._diffuse * diffuse[..., None])
-                      + (specular * spec)[..., None] * self._specular, 0.0, 1.0)
-        return np.einsum("mk,mkc->mc", weights, lit)
+        specular = mat.specular.take(p)
+        if self._never_clamps_all or self._never_clamps.take(p).all():
+            dif, spc = _dot3(weights, diffuse), _dot3(weights, spec)
+            return emission + rgb * (ambient + diffuse_light * dif) + (specular * spc) * specular_light
+        lit = np.clip(emission + rgb * (ambient + diffuse_light * diffuse[:, None, :])
+                      + (specular * spec)[:, None, :] * specular_light, 0.0, 1.0)      # [3 corners, 3, M]
+        # the weighted sum in einsum's order for a summed axis that is not the contiguous one
+        return (weights[0] * lit[0] + weights[1] * lit[1]) + weights[2] * lit[2]
+
+
+def _cover_capsules(x, y, axis, offset, d_off, d_d, o_o, r2, halflen):
+    """Window pixels (flat ids into ``[rows, h, w]``) whose ray meets the capsule of their row, and the ray ``t``.
+
+    First the infinite cylinder around the axis, over the whole window (missing it misses the capsule); then,
+    for the rays that meet it only, where it is entered beyond an end the ray can only enter through that
+    end's sphere. ``x`` ``[rows, 1, w]``, ``y`` ``[rows, h, 1]``; ``d_off``, ``d_d`` ``[rows, h, w]``; the rest per row.
+    """
+    col = lambda a: a[:, None, None]  # noqa: E731 - per-row scalars against the window
+    d_axis = x * col(axis[:, 0]) + y * col(axis[:, 1]) + col(axis[:, 2])      # ray . axis
+    o_axis = np.einsum("ri,ri->r", offset, axis)
+    a = d_d - d_axis * d_axis
+    b = d_off - col(o_axis) * d_axis
+    disc = b * b - a * col(o_o - o_axis * o_axis - r2)
+    meets = np.flatnonzero(disc >= 0)
+    r = meets // d_d[0].size
+    a, b, disc, d_axis, d_off, d_d = (v.reshape(-1).take(meets) for v in (a, b, disc, d_axis, d_off, d_d))
+    o_o, o_axis, r2, hl = o_o.take(r), o_axis.take(r), r2.take(r), halflen.take(r)
+    # a ray along the axis (a -> 0) enters "at infinity", which selects the end facing the camera
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        t = (-b - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(a, 1e-300)
+        along = o_axis + t * d_axis
+    end = np.minimum(np.maximum(along, -hl), hl)                    # the end sphere's centre where beyond
+    b_end = d_off - end * d_axis
+    disc_end = b_end * b_end - d_d * (o_o - 2 * end * o_axis + end * end - r2)
+    t_end = (-b_end - np.sqrt(np.maximum(disc_end, 0.0))) / d_d
+    on_side = np.abs(along) <= hl
+    t = np.where(on_side, t, t_end)
+    hit = np.flatnonzero((on_side | (disc_end >= 0)) & (t > 0))
+    return meets.take(hit), t.take(hit)
+
+
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products over the leading (component) axis, summed as numpy's einsum sums 3 products over a contiguous
+    axis, ``(p0 + p2) + p1``: the per-row formulation of this renderer used einsum, and the image stays bit for bit."""
+    return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]
 
 
 @dataclasses.dataclass(frozen=True)
 class _Rows:
-    """Per (instance, primitive) row: ids, and the camera in the primitive's frame and vice versa."""
+    """Per (instance, primitive) row: the camera in the primitive's frame and vice versa."""
 
-    prim: np.ndarray        # [R]
-    instance: np.ndarray    # [R]
     origin: np.ndarray      # [R, 3] camera position in the primitive's frame
     frame: np.ndarray       # [R, 3, 3] columns: camera right, up, forward in the primitive's frame
     axis_cam: np.ndarray    # [R, 3] the primitive's z axis in camera axes (right, up, forward)
     offset_cam: np.ndarray  # [R, 3] camera - centre in camera axes
 
 
+@dataclasses.dataclass(frozen=True)
+class _Batch:
+    """What every batch of one size shares: per row (instance-major), its primitive and instance and their sizes."""
+
+    prim: np.ndarray          # [R]
+    instance: np.ndarray      # [R]
+    radius: np.ndarray        # [R]
+    halflen: np.ndarray       # [R] 0 for a sphere
+    safe_halflen: np.ndarray  # [R] halflen, 1 for a sphere
+    groups: list              # row ids of each group ray-tested together (capsules, spheres)
+    depth: np.ndarray         # [B * S * S] depth buffer, filled in only where a fragment lands
+
+
+@dataclasses.dataclass(frozen=True)
+class _Statics:
+    """A camera's static scenes: key -> position, and their images and metric depths stacked in that order."""
+
+    index: dict
+    rgb: np.ndarray                 # [K, S, S, 3] uint8
+    rgb_channels_first: np.ndarray  # [K, 3, S, S] uint8
+    depth: np.ndarray               # [K * S * S] float64
+
+
 # ------------------------------------------------------------------ geometry helpers
 _QUAD_SPLIT = np.array([[0, 1, 3], [1, 2, 3]])
 """How OpenGL (Mesa, last-vertex provoking convention) splits quad (a0, a1, a2, a3) into triangles."""
+_TRIANGLES = np.arange(2)
+"""A facet's two triangles (``_QUAD_SPLIT``'s rows)."""
+_PLUS_MINUS = np.array([1.0, -1.0])
+_CHANNELS = np.arange(3)
 
 
 def _triangle_planes(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -536,7 +685,8 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _to_unorm8(rgb: np.ndarray) -> np.ndarray:
     """Float colour in [0, 1] to the 8-bit framebuffer value (round to nearest, as Mesa converts)."""
-    return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+    value = np.rint(rgb * 255.0)
+    return np.clip(value, 0, 255, out=value).astype(np.uint8)
 
 
 def _materials(model: mujoco.MjModel, moving: np.ndarray) -> tuple[np.ndarray, "_Materials"]:

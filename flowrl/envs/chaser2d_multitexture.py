@@ -71,9 +71,10 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
             self._repaint(i)
 
     def _advance(self, i: int, action: np.ndarray) -> StepOutcome:
-        if self.background_every > 0 and self._total_steps[i] % self.background_every == 0:
-            self._repaint(i)
-        self._total_steps[i] += 1
+        if self.background_every > 0:  # the running count matters only here
+            if self._total_steps[i] % self.background_every == 0:
+                self._repaint(i)
+            self._total_steps[i] += 1
         return super()._advance(i, action)
 
     def _render_order(self):
