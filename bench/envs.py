@@ -32,6 +32,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
+from _common import positive_int, write_json  # noqa: E402
 import torchrl
 from torchrl.envs import ParallelEnv
 from tqdm import tqdm
@@ -312,25 +315,11 @@ def _with_rows_kept(path: Path, rows: list[dict], tasks: list[str]) -> list[dict
     return sorted(rows + kept, key=lambda r: order.get(r["task"], len(order)))  # stable: setups keep their order
 
 
-def _write_json(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")  # bench/results/*.tmp is git-ignored
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
 # ------------------------------------------------------------------ entry point
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=_positive_int, default=400, help="env-steps per repeat and setup")
-    parser.add_argument("--repeats", type=_positive_int, default=3, help="timed repeats per setup")
+    parser.add_argument("--steps", type=positive_int, default=400, help="env-steps per repeat and setup")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="timed repeats per setup")
     parser.add_argument("--tasks", nargs="+", default=list(TASKS), help=f"tasks to measure (default: {list(TASKS)})")
     parser.add_argument("--profile", action="store_true",
                         help="also cProfile the first task in-process at n=8 and print its top costs")
@@ -389,7 +378,7 @@ def main(argv=None) -> list[dict]:
               "(own time):")
         for entry in payload["profile"]:
             print(f"  {entry['own_share']:6.1%}  {entry['own_s']:7.3f} s  {entry['calls']:7d}  {entry['function']}")
-    _write_json(args.out, payload)
+    write_json(args.out, payload)
     print(f"\nwrote {args.out}")
     return rows
 
