@@ -48,8 +48,14 @@ def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None 
             available = shipped_flow_checkpoints()
             raise FileNotFoundError(f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing); available: "
                                     f"{available or 'none'}; train one and pass checkpoint=PATH")
-    owner = SAME_IMAGES_AS.get(task, task)  # a net trained on the task whose images these are is the right one
-    return load_tinyflownet(checkpoint, expected_task=owner, expected_in_channels=in_channels).net
+    if task not in SAME_IMAGES_AS:
+        return load_tinyflownet(checkpoint, expected_task=task, expected_in_channels=in_channels).net
+    # A net trained on this task or on the task whose images these are is the right one
+    loaded = load_tinyflownet(checkpoint, expected_in_channels=in_channels)
+    if loaded.task not in (task, SAME_IMAGES_AS[task]):
+        raise ValueError(f"{checkpoint} holds a TinyFlowNet for task {loaded.task!r}, not {task!r} (or "
+                         f"{SAME_IMAGES_AS[task]!r}, whose images it shares); use one trained for those")
+    return loaded.net
 
 
 class FlowTransform(PreviousFrameTransform):

@@ -114,6 +114,13 @@ def test_keepup3d_high_penalty_shares_keepup3ds_net(tmp_path, monkeypatch):
     torch.testing.assert_close(by_path.flow.weight, net.flow.weight)
     with pytest.raises(ValueError, match="not 'catcher3d'"):
         load_flow_net(task="catcher3d", checkpoint=tmp_path / "keepup3d.pt")
+    own = TinyFlowNet(12, generator=torch.Generator().manual_seed(2))  # one trained on the variant itself also fits
+    save_tinyflownet(tmp_path / "own.pt", own, task="keepup3d_high_penalty", meta={})
+    torch.testing.assert_close(load_flow_net(task="keepup3d_high_penalty", checkpoint=tmp_path / "own.pt").flow.weight,
+                               own.flow.weight)
+    save_tinyflownet(tmp_path / "other.pt", own, task="catcher3d", meta={})
+    with pytest.raises(ValueError, match="for task 'catcher3d', not 'keepup3d_high_penalty'"):
+        load_flow_net(task="keepup3d_high_penalty", checkpoint=tmp_path / "other.pt")
 
 
 def test_bad_arguments_raise_actionable_errors(envs):
