@@ -1,0 +1,4 @@
+- env=catcher2d
+- input=flow
+- seed=0
+- experiment=cpu_repro

@@ -1,0 +1,4 @@
+- env=catcher2d
+- input=image
+- seed=2
+- experiment=cpu_repro

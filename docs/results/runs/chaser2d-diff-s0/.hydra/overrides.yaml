@@ -1,0 +1,4 @@
+- env=chaser2d
+- input=diff
+- seed=0
+- experiment=cpu_repro

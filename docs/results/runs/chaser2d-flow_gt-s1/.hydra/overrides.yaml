@@ -1,0 +1,4 @@
+- env=chaser2d
+- input=flow_gt
+- seed=1
+- experiment=cpu_repro

@@ -1,0 +1,4 @@
+- env=chaser2d
+- input=stack
+- seed=1
+- experiment=cpu_repro
