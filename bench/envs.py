@@ -24,7 +24,6 @@ import os
 import platform
 import pstats
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
-from _common import positive_int, write_json  # noqa: E402
+from _common import git_sha, positive_int, write_json  # noqa: E402
 import torchrl
 from torchrl.envs import ParallelEnv
 from tqdm import tqdm
@@ -260,13 +259,8 @@ def _load_average() -> list[float] | None:
 
 
 def _metadata(args: argparse.Namespace, load_at_start) -> dict:
-    try:
-        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        sha = None
     return {"date": datetime.datetime.now().isoformat(timespec="seconds"), "command": " ".join(sys.argv),
-            "git_sha": sha, "steps": args.steps, "repeats": args.repeats, "warmup_env_steps": WARMUP_ENV_STEPS,
+            "git_sha": git_sha(), "steps": args.steps, "repeats": args.repeats, "warmup_env_steps": WARMUP_ENV_STEPS,
             "load_average_start": load_at_start, "load_average_end": _load_average(),
             "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
             "torch": torch.__version__, "torchrl": torchrl.__version__, "mujoco": mujoco.__version__,

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import platform
 import statistics
@@ -26,6 +25,9 @@ import time
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
+from _common import write_json  # noqa: E402
 
 from flowrl.flow.dataset import load_pairs
 from flowrl.flow.losses import flow_metrics
@@ -234,8 +236,7 @@ def main(argv=None) -> dict:
         "validation_epe": epes, "dataset": str(args.dataset) if args.dataset else None,
         "fastest_safe_at_rl_batch": best, "fastest_safe_at_rl_batch_by_cpu_rate": best_cpu, "rows": rows,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    write_json(args.out, result)
     print(f"wrote {args.out}")
     return result
 

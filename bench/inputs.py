@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import statistics
@@ -34,6 +33,9 @@ from pathlib import Path
 import torch
 import torchrl
 from torchrl.envs import TransformedEnv
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
+from _common import write_json  # noqa: E402
 
 from flowrl import keys
 from flowrl.envs import make_env
@@ -145,8 +147,7 @@ def main(argv=None) -> dict:
             cells.append(f"{s['median']:>5.0f} [{s['min']:.0f}-{s['max']:.0f}]".rjust(17)
                          + f"{q['median']:>6.2f} [{q['min']:.2f}-{q['max']:.2f}]".rjust(19))
         print(f"{name:<10} {shape:<26}" + "".join(cells))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=2) + "\n")
+    write_json(args.out, record)
     print(f"wrote {args.out}")
     return record
 

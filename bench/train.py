@@ -59,7 +59,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
-from _common import positive_int, write_json  # noqa: E402
+from _common import git_sha, positive_int, write_json  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "train.json"
 TASK, GYM_ID = "chaser2d", "flowrl/Chaser2d-v0"
@@ -545,13 +545,8 @@ def _metadata(args: argparse.Namespace) -> dict:
     from flowrl.modules.trunk import resolve_precision
 
     defaults = compose_train_config()
-    try:
-        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        sha = None
     return {"date": datetime.datetime.now().isoformat(timespec="seconds"), "command": " ".join(sys.argv),
-            "git_sha": sha, "frames_per_run": args.frames, "frames_per_batch": FRAMES_PER_BATCH,
+            "git_sha": git_sha(), "frames_per_run": args.frames, "frames_per_batch": FRAMES_PER_BATCH,
             "repeats": args.repeats, "threads": args.threads, "variant_threads": args.variant_threads,
             "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
             "torch": torch.__version__, "torchrl": torchrl.__version__, "mujoco": mujoco.__version__,
