@@ -69,12 +69,10 @@ def flow_loss(flow: torch.Tensor, upflow: torch.Tensor, target: torch.Tensor, we
     half = _view_epe(upflow, target, "flow_loss")
     views = full.shape[-3]
     per_pixel = full + 0.5 * half  # [*B, V, H, W]
-    if weighting == "code":
+    moving = None if weighting == "code" else _view_epe(torch.zeros_like(target), target, "flow_loss") > moving_threshold
+    if moving is None or not moving.any():
         return (100.0 / views) * per_pixel.sum(dim=-3).mean()
-    moving = _view_epe(torch.zeros_like(target), target, "flow_loss") > moving_threshold
     static = ~moving
-    if not moving.any():
-        return (100.0 / views) * per_pixel.sum(dim=-3).mean()
     # Each mean is over the (sample, view, pixel) entries of its group; × V matches the code's sum over views.
     static_mean = per_pixel[static].mean() if static.any() else per_pixel.new_zeros(())
     return 100.0 * (static_mean + per_pixel[moving].mean())
