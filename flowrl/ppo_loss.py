@@ -102,7 +102,7 @@ def make_ppo_loss(
 
 
 def make_gae(
-    critic: TensorDictModuleBase,
+    critic: TensorDictModuleBase | None,
     *,
     gamma: float = GAMMA,
     lmbda: float = LMBDA,
@@ -117,7 +117,8 @@ def make_gae(
     episode end. Advantages are not averaged here (the loss normalises them per minibatch).
 
     Args:
-        critic: the full critic (trunk + value head), ``make_actor_critic(...).critic``.
+        critic: the full critic (trunk + value head), ``make_actor_critic(...).critic``; ``None`` for an estimator
+            that reads ``state_value`` and ``("next", "state_value")`` from the data (``flowrl.rollout_gae``).
         gamma, lmbda: discount and GAE λ.
         bootstrap_truncation: bootstrap at time-outs (see above).
     """

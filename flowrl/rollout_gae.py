@@ -18,7 +18,6 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
-from torchrl.objectives.value import GAE
 
 from flowrl import keys
 from flowrl.ppo_loss import GAMMA, LMBDA, make_gae
@@ -40,10 +39,8 @@ class RolloutValueGAE:
     def __init__(self, critic: TensorDictModuleBase, *, gamma: float = GAMMA, lmbda: float = LMBDA,
                  bootstrap_truncation: bool = False):
         self.critic = critic
-        configured = make_gae(critic, gamma=gamma, lmbda=lmbda, bootstrap_truncation=bootstrap_truncation)
-        self.gae = GAE(gamma=gamma, lmbda=lmbda, value_network=None, average_gae=False)
-        self.gae.set_keys(**{k: getattr(configured.tensor_keys, k)
-                             for k in ("advantage", "value_target", "value", "done", "terminated")})
+        # make_gae's estimator and keys, without a value network: the values come with the data
+        self.gae = make_gae(None, gamma=gamma, lmbda=lmbda, bootstrap_truncation=bootstrap_truncation)
 
     @torch.no_grad()
     def __call__(self, data: TensorDictBase) -> TensorDictBase:
