@@ -1,0 +1,173 @@
+"""``flowrl-eval``: a trained run's agent against random policies on the same episodes, with Welch's t-tests.
+
+The question a learning curve cannot settle by eye is whether a score is above what a policy that knows nothing
+gets. This command plays ``episodes`` episodes of the run's task and input with each policy:
+
+* ``agent``: the checkpoint's actor, deterministic (the Gaussian mean), as the periodic ``eval/score``;
+* ``agent_sampled``: the checkpoint's actor sampling its actions, as during training (``train/score``);
+* ``uniform``: actions uniform in the action bounds;
+* ``untrained``: a freshly initialised agent of the same architecture, sampling (the run's own starting point:
+  mean ≈ 0, std 1, clipped to the bounds by the env).
+
+Every policy sees the same initial states (the env is rebuilt with the same seed for each), so the comparison is
+paired by episode; the normaliser statistics are the checkpoint's, frozen. The score is the paper's (the episode sum
+of the task's ``scoring_reward``, spec/envs.md §1.5); the return is the raw shaped one. Each policy after the first
+is compared with the first by Welch's two-sided t-test on the scores (unequal variances; ``scipy.stats.ttest_ind``).
+
+Example:
+    flowrl-eval run_dir=outputs/train/chaser2d-diff-s0            # writes outputs/train/chaser2d-diff-s0/eval.json
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from scipy import stats
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
+from torchrl.envs.utils import RandomPolicy
+from tqdm import tqdm
+
+from flowrl import keys
+from flowrl.plotting.runs import CONFIG
+from flowrl.train import add_agent_transforms, build_agent, build_env
+from flowrl.train_env import transform_of
+from flowrl.transforms import ReturnScalingTransform, StateNormTransform
+from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
+
+POLICIES = ("agent", "agent_sampled", "uniform", "untrained")
+
+
+def load_run(run_dir: str | os.PathLike) -> tuple[DictConfig, dict]:
+    """The job config and the checkpoint of a ``flowrl-train`` run directory."""
+    run_dir = Path(run_dir)
+    config_path, checkpoint_path = run_dir / CONFIG, run_dir / "checkpoint.pt"
+    if not config_path.is_file():
+        raise FileNotFoundError(f"{run_dir} has no {CONFIG}; pass the directory a flowrl-train run wrote "
+                                f"(e.g. outputs/train/chaser2d-diff-s0)")
+    if not checkpoint_path.is_file():
+        raise FileNotFoundError(f"{run_dir} has no checkpoint.pt yet; let the run reach checkpoint_every_frames first")
+    try:
+        state = torch.load(checkpoint_path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise ValueError(f"{checkpoint_path} is not a readable checkpoint (truncated or corrupted?): "
+                         f"{str(e).strip().splitlines()[0]}") from e
+    return OmegaConf.load(config_path), state
+
+
+def episode_results(env: TransformedEnv, policy: TensorDictModuleBase, exploration: ExplorationType,
+                    progress: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Score and raw return of each instance's first episode under ``policy`` (one value per instance).
+
+    Steps all instances together until every one has ended an episode; instances that end early are reset and
+    play on (their later episodes are ignored), which keeps the batch whole.
+    """
+    batch = env.batch_size.numel()
+    score, ret = np.full(batch, np.nan), np.full(batch, np.nan)
+    with torch.no_grad(), set_exploration_type(exploration):
+        td = env.reset()
+        for _ in tqdm(range(env.base_env.MAX_STEPS), desc=progress, unit="step", disable=progress is None,
+                      leave=False):
+            td, td_next = env.step_and_maybe_reset(policy(td))
+            ended = td["next", keys.DONE].reshape(-1).numpy() & np.isnan(score)
+            score[ended] = td["next", EPISODE_SCORE].reshape(-1).numpy()[ended]
+            ret[ended] = td["next", EPISODE_RETURN].reshape(-1).numpy()[ended]
+            if not np.isnan(score).any():
+                break
+            td = td_next
+    if np.isnan(score).any():  # the time limit ends every episode within MAX_STEPS; anything else is a bug
+        raise RuntimeError(f"{int(np.isnan(score).sum())} episodes did not end within {env.base_env.MAX_STEPS} steps")
+    return score, ret
+
+
+def _policy(name: str, env: TransformedEnv, agent, state: dict):
+    """``(policy, exploration)`` for one of ``POLICIES``; ``agent`` is a fresh one of the run's architecture."""
+    if name == "uniform":
+        return RandomPolicy(env.action_spec), ExplorationType.RANDOM
+    if name == "untrained":
+        return agent.actor, ExplorationType.RANDOM
+    agent.actor.load_state_dict(state["actor"])
+    return agent.actor, ExplorationType.DETERMINISTIC if name == "agent" else ExplorationType.RANDOM
+
+
+def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_000_003,
+                 policies: Sequence[str] = POLICIES, progress: bool = True) -> dict:
+    """Plays ``episodes`` paired episodes per policy on ``run_dir``'s task and input; returns the summary dict.
+
+    The summary holds, per policy, the scores and returns of every episode with their mean, std and standard
+    error, and for each policy after the first Welch's t-test of its scores against the first's.
+    """
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or not policies:
+        raise ValueError(f"unknown policies {unknown or '(none given)'}; choose from {list(POLICIES)}")
+    if episodes < 2:
+        raise ValueError(f"flowrl-eval needs episodes >= 2 for a standard error, got {episodes}")
+    cfg, state = load_run(run_dir)
+    results: dict[str, dict] = {}
+    for name in policies:
+        torch.manual_seed(seed)  # the untrained agent's initial weights and every sampled action
+        env = build_env(cfg, episodes, seed)
+        agent = build_agent(cfg, env)
+        add_agent_transforms(env, agent)  # every policy gets the run's chain, so its saved state loads
+        policy, exploration = _policy(name, env, agent, state)
+        env.transform.load_state_dict(state["env_transforms"])  # the run's normaliser statistics, then frozen
+        for cls in (StateNormTransform, ReturnScalingTransform):
+            if (transform := transform_of(env, cls)) is not None:
+                transform.freeze()
+        score, ret = episode_results(env, policy, exploration, progress=name if progress else None)
+        env.close()
+        results[name] = {"score": score.tolist(), "return": ret.tolist(),
+                         **{f"{key}_{stat}": float(fn(values)) for key, values in (("score", score), ("return", ret))
+                            for stat, fn in (("mean", np.mean), ("std", np.std),
+                                             ("sem", lambda v: np.std(v, ddof=1) / np.sqrt(len(v))))}}
+    reference = policies[0]
+    for name in policies[1:]:
+        test = stats.ttest_ind(results[reference]["score"], results[name]["score"], equal_var=False)
+        # Identical constant samples (e.g. all zero) give NaN: no evidence of a difference
+        results[name][f"welch_p_vs_{reference}"] = 1.0 if np.isnan(test.pvalue) else float(test.pvalue)
+    return {"run_dir": str(run_dir), "task": cfg.env.name, "input": cfg.input.name, "frames": int(state["frames"]),
+            "episodes": episodes, "seed": seed, "policies": results}
+
+
+def format_table(summary: dict) -> str:
+    """A Markdown table of the summary: mean ± standard error of score and return per policy, and Welch's p."""
+    reference = next(iter(summary["policies"]))
+    lines = [f"{summary['task']} / {summary['input']} after {summary['frames']:,} frames, "
+             f"{summary['episodes']} paired episodes",
+             f"| policy | score | return | Welch p (score) vs {reference} |", "|---|---|---|---|"]
+    for name, r in summary["policies"].items():
+        p = r.get(f"welch_p_vs_{reference}")
+        lines.append(f"| {name} | {r['score_mean']:.2f} ± {r['score_sem']:.2f} | {r['return_mean']:.1f} ± "
+                     f"{r['return_sem']:.1f} | {'—' if p is None else f'{p:.2g}'} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    import hydra
+
+    from flowrl.config import require_config_dir
+
+    @hydra.main(config_path=str(require_config_dir()), config_name="eval", version_base="1.3")
+    def run(cfg: DictConfig) -> None:
+        torch.set_num_threads(cfg.threads)
+        if cfg.gl_threads is not None:  # as flowrl-train: read by Mesa when the first GL context is made
+            os.environ.setdefault("LP_NUM_THREADS", str(cfg.gl_threads))
+        summary = evaluate_run(cfg.run_dir, cfg.episodes, cfg.seed, list(cfg.policies))
+        out = Path(cfg.out)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(json.dumps(summary, indent=2))
+        os.replace(tmp, out)
+        print(format_table(summary))
+        print(f"wrote {out}")
+
+    run()
+
+
+if __name__ == "__main__":
+    main()
