@@ -122,6 +122,27 @@ def time_variant(run, pair: torch.Tensor, repeats: int, seconds: float, warmup: 
     return wall_rates, cpu_rates, first_call_s
 
 
+def gemm_ceiling(threads: int, size: int = 1024, seconds: float = 1.0, repeats: int = 3) -> dict[str, float]:
+    """The best GFLOP/s of a square float32 and bfloat16 matmul with ``threads`` torch threads.
+
+    A convolution net cannot run faster than the matmul units it is lowered to, so ``ceiling / GFLOP per pair`` is
+    the pairs/s no kernel choice can beat on this machine (the target's reachability, measured in the same run).
+    """
+    torch.set_num_threads(threads)
+    best = {}
+    for name, dtype in (("fp32", torch.float32), ("bf16", torch.bfloat16)):
+        a, b = torch.rand(size, size).to(dtype), torch.rand(size, size).to(dtype)
+        rates = []
+        for _ in range(repeats):
+            calls, t0 = 0, time.perf_counter()
+            while (elapsed := time.perf_counter() - t0) < seconds or calls < 2:
+                a @ b
+                calls += 1
+            rates.append(2 * size**3 * calls / elapsed / 1e9)
+        best[name] = max(rates)
+    return best
+
+
 def relative_errors(net: TinyFlowNet, variants: list[str], batch: int, seed: int) -> dict[str, float]:
     """‖f_variant − f_fp32‖ / ‖f_fp32‖ over one fixed batch (Frobenius norm over the whole batch)."""
     pair = fixed_pairs(net.in_channels, batch, seed)
@@ -214,6 +235,13 @@ def main(argv=None) -> dict:
             print(f"  {variant:<22} all {m['epe']:.4f} ({m['epe_rel_change_vs_fp32']:.2%})  moving "
                   f"{m['epe_moving']:.4f} ({m['epe_moving_rel_change_vs_fp32']:.2%})  zero-flow moving "
                   f"{m['epe_zero_moving']:.4f}")
+    print("\nmatmul ceiling (best of 3, 1024x1024): what no convolution kernel can beat")
+    ceilings = {}
+    for threads in args.threads:
+        ceilings[threads] = gemm_ceiling(threads)
+        print(f"  {threads} thread(s): float32 {ceilings[threads]['fp32']:.0f} GFLOP/s, bf16 "
+              f"{ceilings[threads]['bf16']:.0f} GFLOP/s -> at most {ceilings[threads]['bf16'] / (flops / 1e9):.0f} "
+              f"pairs/s in bf16 (400 pairs/s needs {400 * flops / 1e9:.0f} GFLOP/s)")
     safe = {"fp32"} | {v for v, e in errors.items() if e <= MAX_SAFE_REL_ERROR}
     at_rl = [r for r in rows if r["batch"] == RL_BATCH and r["variant"] in safe]
     best = max(at_rl, key=lambda r: r["pairs_per_s_median"]) if at_rl else None
@@ -236,7 +264,7 @@ def main(argv=None) -> dict:
         "settings": {k: getattr(args, k) for k in ("batches", "threads", "variants", "repeats", "seconds", "warmup")},
         "gflop_per_pair": flops / 1e9, "expected_gflop_per_pair_2d": EXPECTED_GFLOP_2D,
         "relative_error_vs_fp32": errors, "max_safe_relative_error": MAX_SAFE_REL_ERROR,
-        "validation_epe": epes, "dataset": str(args.dataset) if args.dataset else None,
+        "gemm_ceiling_gflop_per_s": ceilings, "validation_epe": epes, "dataset": str(args.dataset) if args.dataset else None,
         "fastest_safe_at_rl_batch": best, "fastest_safe_at_rl_batch_by_cpu_rate": best_cpu, "rows": rows,
     }
     write_json(args.out, result)
