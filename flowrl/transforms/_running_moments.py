@@ -1,9 +1,13 @@
-"""RunningMoments: float64 running mean/variance/count buffers, as baselines' RunningMeanStd keeps them."""
+"""RunningMoments: float64 running mean/variance/count buffers, as baselines' RunningMeanStd keeps them; and the
+base of the transforms that learn them."""
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import nn
+from torchrl.envs import Transform
 
 from flowrl.transforms import functional as F
 
@@ -53,3 +57,31 @@ class RunningMoments(nn.Module):
             if saved is not None and saved.shape != getattr(self, name).shape and not bool(self.initialized):
                 setattr(self, name, torch.empty_like(saved, device=self.mean.device))
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+
+class RunningStatsTransform(Transform):
+    """Base of the transforms that learn ``self.stats`` (a RunningMoments) from the data they see.
+
+    ``freeze()`` stops the updates (evaluation), ``unfreeze()`` resumes them, ``frozen_copy()`` is an independent
+    frozen copy, and ``clone()`` copies the statistics (TorchRL's clone alone would share them).
+    """
+
+    frozen: bool = False
+
+    def freeze(self):
+        """Stops updating the statistics (evaluation); returns self."""
+        self.frozen = True
+        return self
+
+    def unfreeze(self):
+        self.frozen = False
+        return self
+
+    def frozen_copy(self):
+        """An independent copy of the statistics that never updates (for an evaluation env)."""
+        return self.clone().freeze()
+
+    def clone(self):
+        out = super().clone()
+        out._modules["stats"] = copy.deepcopy(self.stats)
+        return out

@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import copy
-
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import Composite
-from torchrl.envs import Transform
 
 from flowrl import keys
 from flowrl.transforms import functional as F
-from flowrl.transforms._running_moments import RunningMoments
+from flowrl.transforms._running_moments import RunningMoments, RunningStatsTransform
 
 
-class ReturnScalingTransform(Transform):
+class ReturnScalingTransform(RunningStatsTransform):
     """Replaces ``reward`` by ``clip(r / sqrt(Var(ret) + 1e-8), -10, 10)``, ``ret <- gamma * ret + r`` per env.
 
     The reward half of the authors' ``ImVecNormalize`` (spec/agent.md §4.3): each env keeps a running discounted
@@ -56,24 +53,9 @@ class ReturnScalingTransform(Transform):
         self.stats = RunningMoments(shape=(), init_count=init_count)
         self.register_buffer("ret", torch.zeros(0, dtype=torch.float64))
         self.gamma, self.clip, self.eps = float(gamma), float(clip), float(eps)
-        self.frozen = False
-
-    # ------------------------------------------------------------------ modes
-    def freeze(self) -> ReturnScalingTransform:
-        """Stops updating the return and its statistics (evaluation); returns self."""
-        self.frozen = True
-        return self
-
-    def unfreeze(self) -> ReturnScalingTransform:
-        self.frozen = False
-        return self
-
-    def frozen_copy(self) -> ReturnScalingTransform:
-        return self.clone().freeze()
 
     def clone(self) -> ReturnScalingTransform:
-        out = super().clone()
-        out._modules["stats"] = copy.deepcopy(self.stats)
+        out = super().clone()  # the statistics (RunningStatsTransform), then the per-env return
         out._buffers["ret"] = self.ret.clone()
         return out
 

@@ -2,22 +2,19 @@
 
 from __future__ import annotations
 
-import copy
-
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import Composite
-from torchrl.envs import Transform
 from torchrl.envs.transforms.utils import _get_reset, _set_missing_tolerance
 
 from flowrl import keys
 from flowrl.transforms import functional as F
 from flowrl.transforms._common import reset_key_of, spec_of
-from flowrl.transforms._running_moments import RunningMoments
+from flowrl.transforms._running_moments import RunningMoments, RunningStatsTransform
 
 
-class StateNormTransform(Transform):
+class StateNormTransform(RunningStatsTransform):
     """Normalises ``state`` in place: ``clip((x - mean) / sqrt(var + 1e-8), -10, 10)`` with running statistics.
 
     The authors' ``ImVecNormalize`` (baselines' VecNormalize, spec/agent.md §4.3): only the vector observation is
@@ -62,26 +59,6 @@ class StateNormTransform(Transform):
         super().__init__(in_keys=[in_key], out_keys=[in_key])
         self.stats = RunningMoments(init_count=init_count)
         self.clip, self.eps, self.done_key, self._reset_key = float(clip), float(eps), done_key, reset_key
-        self.frozen = False
-
-    # ------------------------------------------------------------------ modes
-    def freeze(self) -> StateNormTransform:
-        """Stops updating the statistics (evaluation); returns self."""
-        self.frozen = True
-        return self
-
-    def unfreeze(self) -> StateNormTransform:
-        self.frozen = False
-        return self
-
-    def frozen_copy(self) -> StateNormTransform:
-        """An independent copy of the statistics that never updates (for an evaluation env)."""
-        return self.clone().freeze()
-
-    def clone(self) -> StateNormTransform:
-        out = super().clone()
-        out._modules["stats"] = copy.deepcopy(self.stats)
-        return out
 
     @property
     def reset_key(self) -> NestedKey:
