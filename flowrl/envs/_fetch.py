@@ -96,6 +96,9 @@ class FetchEnv(FlowMujocoEnv):
     """Setup mocap target minus the initial grip site (the authors' offset with gripper_extra_height 0.3)."""
     SETUP_STEPS: ClassVar[int] = 10
     FINGER_JOINTS: ClassVar[tuple[str, str]] = ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")
+    FLOW_DATASET_KWARGS: ClassVar[dict] = {"no_movement": True}
+    """How TinyFlowNet's data is rendered: the arm holds still and only the ball moves (the authors' checkpoint
+    directory names say no_movement, spec/agent.md §3.1)."""
 
     def __init__(self, no_movement: bool = False, arm_joint_limits: bool = False, **base_kwargs):
         self.no_movement, self.arm_joint_limits = bool(no_movement), bool(arm_joint_limits)

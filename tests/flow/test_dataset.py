@@ -137,3 +137,20 @@ def test_max_flow_drops_the_pairs_across_a_teleport(tmp_path, fast):
     assert load_pairs(path, max_flow=31.0).dropped == 0  # |(18, 24)| = 30 px
     with pytest.raises(ValueError, match="positive number of pixels"):
         load_pairs(path, max_flow=0)
+
+
+@pytest.mark.parametrize("task", ["catcher3d", "keepup3d"])
+def test_3d_datasets_hold_the_arm_still_under_random_actions(task):
+    """The authors' 3D flow sets were made with the static arm (spec/agent.md §3.1): only the ball moves."""
+    from flowrl import keys
+    from flowrl.envs import make_env
+
+    env = make_env(task, num_envs=2, seed=0, **make_dataset.dataset_env_kwargs(task))
+    td = env.reset()
+    grip = [td[keys.STATE][:, :3].clone()]
+    for _ in range(5):
+        td[keys.ACTION] = torch.ones(env.action_spec.shape)  # full push on every axis
+        td = env.step(td)["next"]
+        grip.append(td[keys.STATE][:, :3].clone())
+    moved = (torch.stack(grip) - grip[0]).abs().max().item()
+    assert moved < 1e-3, f"the grip site moved {moved:.4f} m under a flow-dataset rollout"
