@@ -20,7 +20,7 @@ from flowrl.plotting.figures import FIGURES
 # Runs per figure as the headers state them: tasks x conditions x seeds over all of the figure's commands.
 EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 6 * 3, "fig6_speed": 4 * 6 * 3,
                  "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3, "cpu_repro": 2 * 5 * 3}
-SINGLE_RUN_PRESETS = {"cpu_quick"}
+SINGLE_RUN_PRESETS = {"cpu_quick", "cpu_learning"}
 """Experiment configs that are one run's settings, not a figure's sweep."""
 
 
@@ -159,3 +159,13 @@ def test_tiny_joblib_sweep_trains_and_plots(tmp_path):
     markdown = plot_sweep(sweep, out=tmp_path / "plots", final_window=0.0)[-1].read_text()
     row = next(line for line in markdown.splitlines() if line.startswith("| 2D Chaser"))
     assert row == (f"| 2D Chaser | {scores['image'][-1][1]:.2f} (1) | {scores['diff'][-1][1]:.2f} (1) | 256 |")
+
+
+def test_cpu_learning_preset_is_the_readme_evidence_run(compose_train, tmp_path):
+    """The preset's env is Chaser2d at 0.25 m/s, two steps between frames, and it reaches the env as such."""
+    cfg = compose_train("experiment=cpu_learning")
+    assert (cfg.env.name, cfg.input.name, cfg.run_name) == ("chaser2d", "diff", "chaser2d-diff-v0.25-s0")
+    from flowrl.train import build_env
+
+    env = build_env(cfg, 1, 0)
+    assert env.base_env.target_velocity == 0.25 and env.base_env.frame_gap == 2
