@@ -96,6 +96,12 @@ def _policy(name: str, env: TransformedEnv, agent, state: dict):
     return agent.actor, ExplorationType.DETERMINISTIC if name == "agent" else ExplorationType.RANDOM
 
 
+def _moments(key: str, values: np.ndarray) -> dict[str, float]:
+    """Mean, population std and standard error of the mean (sample std / √n) of one metric over the episodes."""
+    return {f"{key}_mean": float(values.mean()), f"{key}_std": float(values.std()),
+            f"{key}_sem": float(values.std(ddof=1) / np.sqrt(len(values)))}
+
+
 def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_000_003,
                  policies: Sequence[str] = POLICIES, progress: bool = True) -> dict:
     """Plays ``episodes`` paired episodes per policy on ``run_dir``'s task and input; returns the summary dict.
@@ -122,10 +128,8 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
                 transform.freeze()
         score, ret = episode_results(env, policy, exploration, progress=name if progress else None)
         env.close()
-        results[name] = {"score": score.tolist(), "return": ret.tolist(),
-                         **{f"{key}_{stat}": float(fn(values)) for key, values in (("score", score), ("return", ret))
-                            for stat, fn in (("mean", np.mean), ("std", np.std),
-                                             ("sem", lambda v: np.std(v, ddof=1) / np.sqrt(len(v))))}}
+        results[name] = {"score": score.tolist(), "return": ret.tolist(), **_moments("score", score),
+                         **_moments("return", ret)}
     reference = policies[0]
     for name in policies[1:]:
         test = stats.ttest_ind(results[reference]["score"], results[name]["score"], equal_var=False)
