@@ -1,0 +1,8 @@
+- env=chaser2d
+- input=diff
+- experiment=cpu_quick
+- ppo.lr=5e-4
+- total_frames=4096000
+- eval.every_frames=204800
+- checkpoint_every_frames=51200
+- resume=true
