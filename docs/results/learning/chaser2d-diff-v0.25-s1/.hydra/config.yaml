@@ -47,5 +47,5 @@ eval:
   episodes: 4
   video: true
 checkpoint_every_frames: 51200
-resume: false
+resume: true
 run_name: chaser2d-diff-v0.25-s1

@@ -122,10 +122,11 @@ hydra:
     - eval.every_frames=204800
     - seed=1
     - run_name=chaser2d-diff-v0.25-s1
+    - resume=true
   job:
     name: train
     chdir: false
-    override_dirname: +env.kwargs.target_velocity=0.25,env.frame_gap=2,env=chaser2d,eval.every_frames=204800,experiment=cpu_quick,input=diff,ppo.lr=5e-4,run_name=chaser2d-diff-v0.25-s1,seed=1,total_frames=4096000
+    override_dirname: +env.kwargs.target_velocity=0.25,env.frame_gap=2,env=chaser2d,eval.every_frames=204800,experiment=cpu_quick,input=diff,ppo.lr=5e-4,resume=true,run_name=chaser2d-diff-v0.25-s1,seed=1,total_frames=4096000
     id: ???
     num: ???
     config_name: train

@@ -8,3 +8,4 @@
 - eval.every_frames=204800
 - seed=1
 - run_name=chaser2d-diff-v0.25-s1
+- resume=true
