@@ -35,6 +35,7 @@ from torchrl.envs.utils import RandomPolicy
 from tqdm import tqdm
 
 from flowrl import keys
+from flowrl.modules.tinyflownet import _first_line  # torch.load's errors span lines; keep ours to one
 from flowrl.plotting.runs import CONFIG
 from flowrl.train import add_agent_transforms, build_agent, build_env
 from flowrl.train_env import transform_of
@@ -57,7 +58,7 @@ def load_run(run_dir: str | os.PathLike) -> tuple[DictConfig, dict]:
         state = torch.load(checkpoint_path, map_location="cpu", weights_only=True)
     except Exception as e:
         raise ValueError(f"{checkpoint_path} is not a readable checkpoint (truncated or corrupted?): "
-                         f"{str(e).strip().splitlines()[0]}") from e
+                         f"{_first_line(e)}") from e
     return OmegaConf.load(config_path), state
 
 
