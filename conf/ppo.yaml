@@ -14,6 +14,7 @@ ppo:
   critic_coeff: 0.25     # vf_coef 0.5 x the code's 1/2 on the squared error
   clip_value: 0.2
   code_advantage_norm: true   # (A - mean) / (population std + 1e-8) per minibatch
+  value_loss: per_sample      # V_i against R_i; all_pairs: every V_i against every R_j, the authors' LSTM loss
   bootstrap_truncation: false # the code treats time-outs as terminal; true bootstraps them
   values_from_rollout: true   # GAE reuses V(s) computed with the actions (same advantages, ~15% faster); false: re-run the critic
   normalize_state: true       # running mean/std of the robot vector (ImVecNormalize)

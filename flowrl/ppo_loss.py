@@ -12,6 +12,16 @@ effective weight 0.5·½ = 0.25 is ``critic_coeff=0.25``; ``clip_value=0.2`` is 
 TorchRL's own ``normalize_advantage=True`` divides by the *sample* std (Bessel-corrected) clamped at 1e-6, not by
 the population std + 1e-8: at the code's minibatch of 256 its advantages are sqrt(255/256) = 0.998 times the
 code's, and the policy term scales with them. ``CodeClipPPOLoss`` normalises exactly as the code does.
+
+``value_loss="all_pairs"`` is the value loss the authors' recurrent (LSTM) agent was trained with. Its value output
+kept shape [N, 1] against returns and old values of shape [N], so the code's clipped loss broadcast into N x N
+entries, (i, j) comparing V_i with R_j::
+
+    vf = ½·mean over all (i, j) of max((V_i - R_j)², (V_old,j + clip(V_i - V_old,j, ±0.2) - R_j)²)
+
+Without clipping its gradient pulls every V_i towards the minibatch's mean return, so the critic can hardly depend
+on the state; the paper's LSTM curves were trained with it. Its feed-forward agents (value of shape [N]) and the
+policy loss were unaffected. ``"per_sample"`` (the default) is the loss written above.
 """
 
 from __future__ import annotations
@@ -30,6 +40,8 @@ CRITIC_COEFF = 0.25
 GAMMA, LMBDA = 0.99, 0.95
 ADVANTAGE_EPS = 1e-8
 """Added to the population std of the minibatch advantages (baselines ppo2)."""
+VALUE_LOSSES = ("per_sample", "all_pairs")
+"""``per_sample``: V_i against R_i (correct, the default); ``all_pairs``: the authors' LSTM loss (module docstring)."""
 
 
 class CodeClipPPOLoss(ClipPPOLoss):
@@ -53,6 +65,35 @@ class CodeClipPPOLoss(ClipPPOLoss):
         return super().forward(tensordict)
 
 
+class AllPairsValueLoss:
+    """Mixin for a ``ClipPPOLoss``: the value loss over all N x N (value, return) pairs of the minibatch.
+
+    It only reshapes the critic loss's inputs (TorchRL's ``_critic_loss_inputs`` hook): the values become a column
+    and the returns and old values a row, so TorchRL's own squared error and value clipping broadcast into the
+    code's N x N entries and its mean reduction averages them. Explained variance is not logged (it has no
+    meaning for this loss).
+    """
+
+    def _critic_loss_inputs(self, target_return, state_value, old_state_value):
+        n = state_value.numel()  # [*B, 1] with B the minibatch (flat, or [sequences, T] for the LSTM)
+        column = state_value.reshape(n, 1).expand(n, n)  # entry (i, j): V_i
+        target_row = target_return.reshape(1, n).expand(n, n)  # entry (i, j): R_j
+        old_row = None if old_state_value is None else old_state_value.reshape(1, n).expand(n, n)  # V_old,j
+        return target_row, column, old_row
+
+
+class AllPairsCodeClipPPOLoss(AllPairsValueLoss, CodeClipPPOLoss):
+    """``CodeClipPPOLoss`` with the authors' all-pairs LSTM value loss."""
+
+
+class AllPairsClipPPOLoss(AllPairsValueLoss, ClipPPOLoss):
+    """``ClipPPOLoss`` (TorchRL's advantage normalisation) with the authors' all-pairs LSTM value loss."""
+
+
+_LOSS_CLASSES = {("per_sample", True): CodeClipPPOLoss, ("per_sample", False): ClipPPOLoss,
+                 ("all_pairs", True): AllPairsCodeClipPPOLoss, ("all_pairs", False): AllPairsClipPPOLoss}
+
+
 def make_ppo_loss(
     actor: TensorDictModuleBase,
     critic: TensorDictModuleBase,
@@ -61,6 +102,7 @@ def make_ppo_loss(
     critic_coeff: float = CRITIC_COEFF,
     clip_value: float | None = CLIP_EPSILON,
     code_advantage_norm: bool = True,
+    value_loss: str = "per_sample",
 ) -> ClipPPOLoss:
     """The code's PPO loss (spec/agent.md §4.1): clip 0.2, no entropy, L2 critic with weight 0.25, value clip 0.2.
 
@@ -75,6 +117,8 @@ def make_ppo_loss(
         clip_value: value clip around the rollout's value, ``None`` to switch it off.
         code_advantage_norm: normalise the minibatch advantage with the population std + 1e-8 (the code);
             ``False`` uses TorchRL's ``normalize_advantage`` (sample std, see the module docstring).
+        value_loss: ``"per_sample"`` (V_i against R_i) or ``"all_pairs"``, the authors' LSTM value loss that
+            compares every V_i with every R_j of the minibatch (module docstring).
 
     Example:
         >>> loss = make_ppo_loss(agent.actor, agent.value_head)
@@ -84,8 +128,9 @@ def make_ppo_loss(
     if clip_epsilon <= 0 or critic_coeff < 0 or (clip_value is not None and clip_value <= 0):
         raise ValueError(f"make_ppo_loss needs clip_epsilon > 0, critic_coeff >= 0 and clip_value > 0 or None; got "
                          f"{clip_epsilon}, {critic_coeff}, {clip_value}")
-    loss_class = CodeClipPPOLoss if code_advantage_norm else ClipPPOLoss
-    loss = loss_class(
+    if value_loss not in VALUE_LOSSES:
+        raise ValueError(f"ppo.value_loss must be one of {', '.join(VALUE_LOSSES)}; got {value_loss!r}")
+    loss = _LOSS_CLASSES[value_loss, bool(code_advantage_norm)](
         actor,
         critic,
         clip_epsilon=clip_epsilon,
@@ -95,6 +140,7 @@ def make_ppo_loss(
         loss_critic_type="l2",
         normalize_advantage=not code_advantage_norm,
         clip_value=clip_value,
+        log_explained_variance=value_loss == "per_sample",
     )
     loss.set_keys(action=keys.ACTION, sample_log_prob=keys.ACTION_LOG_PROB, value=keys.STATE_VALUE,
                   advantage=keys.ADVANTAGE, value_target=keys.VALUE_TARGET)

@@ -134,7 +134,7 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
     gae = gae_class(agent.critic, gamma=ppo.gamma, lmbda=ppo.lmbda, bootstrap_truncation=ppo.bootstrap_truncation)
     loss_module = make_ppo_loss(agent.actor, agent.value_head, clip_epsilon=ppo.clip_epsilon,
                                 critic_coeff=ppo.critic_coeff, clip_value=ppo.clip_value,
-                                code_advantage_norm=ppo.code_advantage_norm)
+                                code_advantage_norm=ppo.code_advantage_norm, value_loss=ppo.value_loss)
     logger = RunLogger(out_dir, "logs", tuple(cfg.logger.backends), config=OmegaConf.to_container(cfg, resolve=True),
                        wandb_kwargs=OmegaConf.to_container(cfg.logger.wandb))
     logger.resume_from(frames)

@@ -15,10 +15,10 @@ from hydra.types import RunMode
 
 from flowrl.config import CONFIG_DIR
 from flowrl.plot import plot_sweep
-from flowrl.plotting.figures import FIGURES
+from flowrl.plotting.figures import FIGURES, condition_label
 
 # Runs per figure as the headers state them: tasks x conditions x seeds over all of the figure's commands.
-EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 6 * 3, "fig6_speed": 4 * 6 * 3,
+EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 7 * 3, "fig6_speed": 4 * 7 * 3,
                  "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3, "cpu_repro": 2 * 5 * 3}
 SINGLE_RUN_PRESETS = {"cpu_quick", "cpu_learning"}
 """Experiment configs that are one run's settings, not a figure's sweep."""
@@ -112,6 +112,21 @@ def test_fig6_frame_gap_reaches_the_motion_inputs(compose_train):
                         "input=diff")
     assert cfg.input.transforms[0].frame_gap == 2
     assert cfg.env.name == "catcher2d" and cfg.env.kwargs.target_velocity == 0.25
+
+
+@pytest.mark.parametrize("figure_name", ["fig5_dynamic", "fig6_speed"])
+def test_lstm_figures_train_the_lstm_with_the_authors_value_loss(figure_name):
+    """input=lstm gets the authors' all-pairs value loss (the paper's curve), lstm_per_sample the corrected one,
+    every feed-forward input the per-sample loss; outside the figures input=lstm is per-sample."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        losses = {inp: compose("train", overrides=[f"experiment={figure_name}", f"input={inp}"]).ppo.value_loss
+                  for inp in ("lstm", "lstm_per_sample", "image", "flow")}
+        plain = compose("train", overrides=["input=lstm"])
+    assert losses == {"lstm": "all_pairs", "lstm_per_sample": "per_sample", "image": "per_sample",
+                      "flow": "per_sample"}
+    assert plain.ppo.value_loss == "per_sample" and plain.input.agent.lstm
+    spec = FIGURES[figure_name]  # flowrl-plot tells the two LSTM rows apart
+    assert condition_label(spec, "lstm", "nature", False) != condition_label(spec, "lstm_per_sample", "nature", False)
 
 
 def test_standard_figure_seeds_as_the_paper():

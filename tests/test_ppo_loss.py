@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -175,3 +176,79 @@ def test_gae_defaults_are_the_papers():
     gae = make_gae(ValueOperator(_Identity(), in_keys=["obs"]))
     assert math.isclose(gae.gamma.item(), 0.99, rel_tol=1e-6) and math.isclose(gae.lmbda.item(), 0.95, rel_tol=1e-6)
     assert gae.average_gae is False
+
+
+# The authors' LSTM value loss on a hand-built minibatch: N = 6 values, old values and returns.
+PAIR_VALUES = [0.9, 1.4, -0.3, 0.55, 2.0, 1.05]
+PAIR_OLD_VALUES = [1.0, 1.0, 0.0, 0.5, 1.5, 1.2]
+PAIR_RETURNS = [1.5, 0.2, -1.0, 0.7, 2.5, 0.1]
+VALUE_IN = "value_in"
+
+
+def _all_pairs_reference(values, old_values, returns, clip=0.2):
+    """The code's broadcast loss, ½·mean over all (i, j) of max((V_i - R_j)², (V_old,j + clip(V_i - V_old,j) - R_j)²),
+    written as the double loop it stands for."""
+    v, v_old, r = (np.asarray(x, dtype=np.float64) for x in (values, old_values, returns))
+    n = len(v)
+    entries = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            clipped = v_old[j] + np.clip(v[i] - v_old[j], -clip, clip)
+            entries[i, j] = max((v[i] - r[j]) ** 2, (clipped - r[j]) ** 2)
+    return 0.5 * entries.mean()
+
+
+def _value_batch(values, old_values, returns, shape=(N,)):
+    """The hand-built batch with a critic that outputs ``values`` (V(value_in) = value_in, which takes the gradient)."""
+    actor, _, batch, _, _ = _batch_and_expected(std_correction=0)
+    critic = ValueOperator(_Identity(), in_keys=[VALUE_IN], out_keys=[keys.STATE_VALUE])
+    column = lambda x: torch.tensor(x).reshape(*shape, 1)  # noqa: E731
+    batch = batch.reshape(*shape)
+    batch.update({VALUE_IN: column(values).requires_grad_(), keys.STATE_VALUE: column(old_values),
+                  keys.VALUE_TARGET: column(returns)})
+    return actor, critic, batch
+
+
+def test_all_pairs_value_loss_is_the_codes_broadcast_loss():
+    actor, critic, batch = _value_batch(PAIR_VALUES, PAIR_OLD_VALUES, PAIR_RETURNS)
+    out = make_ppo_loss(actor, critic, value_loss="all_pairs")(batch)
+    expected = 0.5 * _all_pairs_reference(PAIR_VALUES, PAIR_OLD_VALUES, PAIR_RETURNS)  # vf_coef 0.5 · vf
+    assert math.isclose(out["loss_critic"].item(), expected, rel_tol=1e-6)
+    # the per-sample loss of the same batch is another number (the hand formula of the module docstring)
+    per_sample = make_ppo_loss(actor, critic)(batch)
+    v, v_old, r = (torch.tensor(x) for x in (PAIR_VALUES, PAIR_OLD_VALUES, PAIR_RETURNS))
+    v_clip = v_old + (v - v_old).clamp(-0.2, 0.2)
+    torch.testing.assert_close(per_sample["loss_critic"], 0.25 * torch.max((v - r) ** 2, (v_clip - r) ** 2).mean())
+    assert abs(per_sample["loss_critic"].item() - expected) > 0.1
+    # the policy term is the same for both
+    torch.testing.assert_close(out["loss_objective"], per_sample["loss_objective"])
+
+
+def test_all_pairs_value_loss_flattens_lstm_minibatches():
+    """A recurrent minibatch is [sequences, T]: every value meets every return of all its sequences."""
+    actor, critic, batch = _value_batch(PAIR_VALUES, PAIR_OLD_VALUES, PAIR_RETURNS, shape=(2, 3))
+    out = make_ppo_loss(actor, critic, value_loss="all_pairs", code_advantage_norm=False)(batch)
+    expected = 0.5 * _all_pairs_reference(PAIR_VALUES, PAIR_OLD_VALUES, PAIR_RETURNS)
+    assert math.isclose(out["loss_critic"].item(), expected, rel_tol=1e-6)
+
+
+def test_all_pairs_gradient_pulls_each_value_to_the_mean_return():
+    """Values within 0.2 of every old value: no clipping, so loss = 0.25·mean_ij (V_i - R_j)² and
+    dloss/dV_i = 0.5/N · (V_i - mean(R)): each V_i moves towards the minibatch's mean return, not towards R_i."""
+    values = [0.95, 1.1, 1.0, 1.02, 0.9, 1.08]
+    old_values = [1.0, 1.0, 1.05, 0.98, 1.0, 1.03]
+    returns = [3.0, -2.0, 1.2, 0.4, 0.8, -0.1]  # mean 0.55: below every value, yet R_0 and R_2 lie above theirs
+    actor, critic, batch = _value_batch(values, old_values, returns)
+    out = make_ppo_loss(actor, critic, value_loss="all_pairs")(batch)
+    (grad,) = torch.autograd.grad(out["loss_critic"], batch[VALUE_IN])
+    v, r = torch.tensor(values), torch.tensor(returns)
+    torch.testing.assert_close(grad.squeeze(-1), 0.5 / N * (v - r.mean()))
+    assert (grad.squeeze(-1) > 0).all()  # a descent step lowers every value towards 0.55
+    (per_sample_grad,) = torch.autograd.grad(make_ppo_loss(actor, critic)(batch)["loss_critic"], batch[VALUE_IN])
+    assert per_sample_grad.squeeze(-1)[0] < 0 and per_sample_grad.squeeze(-1)[2] < 0  # per sample: towards R_i
+
+
+def test_unknown_value_loss_is_a_clear_error():
+    actor, critic, _, _, _ = _batch_and_expected(std_correction=0)
+    with pytest.raises(ValueError, match="ppo.value_loss must be one of per_sample, all_pairs"):
+        make_ppo_loss(actor, critic, value_loss="broadcast")

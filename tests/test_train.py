@@ -34,6 +34,13 @@ def test_every_input_mode_trains_on_cpu(inp, compose_train, chaser_flownet, tmp_
     assert [s for s, _ in RunLogger(tmp_path, "logs").read_scalar("loss/loss_critic")] == [64, 128]
 
 
+def test_lstm_trains_with_the_all_pairs_value_loss(compose_train, tmp_path):
+    """The authors' LSTM value loss through flowrl-train: [sequences, T] minibatches, the N x N critic loss."""
+    cfg = compose_train("env=chaser2d", "input=lstm", "ppo.value_loss=all_pairs", *TINY)
+    metrics = train_module.train(cfg, tmp_path, progress=False)
+    assert metrics["loss/loss_critic"] > 0 and all(torch.isfinite(torch.tensor(v)) for v in metrics.values())
+
+
 def test_eval_logs_a_score_and_writes_a_video(compose_train, tmp_path):
     cfg = compose_train("env=catcher2d", "input=diff", *TINY[:-2], "total_frames=64", "eval.episodes=2",
                         "eval.every_frames=64")

@@ -3,7 +3,8 @@
 One ``FigureSpec`` per ``conf/experiment/<figure>.yaml``; ``flowrl-plot`` picks the spec named by the runs'
 ``experiment=`` choice, and plots any other directory with ``GENERIC`` (panels and conditions as found).
 Labels follow the paper's names for the inputs (§4: "Image", "Image stack", "Image difference", "LSTM",
-"Segmentation", "Flow").
+"Segmentation", "Flow"); "LSTM" is the agent trained with the authors' all-pairs value loss, as in the paper, and
+"LSTM, per-sample value loss" the corrected one the paper does not have.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ INPUT_LABELS = {
     "image": "Image", "stack": "Image stack", "diff": "Image difference", "lstm": "LSTM",
     "segmentation": "Segmentation", "flow": "Flow", "flow_gt": "Flow, ground truth", "vector_flow": "Vector flow",
     "vector_flow_gt": "Vector flow of the exact flow", "velocity_gt": "Velocity, ground truth",
-    "flow_scratch": "TinyFlowNet from scratch",
+    "flow_scratch": "TinyFlowNet from scratch", "lstm_per_sample": "LSTM, per-sample value loss",
 }
 MODEL_LABELS = {"nature": "Nature CNN", "residual": "ResNet", "residual_paper": "ResNet (Table S2)"}
 
@@ -53,7 +54,8 @@ class FigureSpec:
 
 
 DYNAMIC_TASKS = ("chaser2d", "catcher2d", "catcher3d", "keepup3d")
-FIG5_INPUTS = ("image", "stack", "diff", "lstm", "segmentation", "flow")
+FIG5_INPUTS = ("image", "stack", "diff", "lstm", "lstm_per_sample", "segmentation", "flow")
+"""The paper's Fig. 5 inputs ("lstm" with the authors' all-pairs value loss) and the corrected LSTM."""
 
 
 def _nature(*inputs: str) -> tuple[tuple[str, str], ...]:
