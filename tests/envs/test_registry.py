@@ -76,6 +76,17 @@ def test_shapes_dtypes_and_finite_values(task):
     env.close()
 
 
+def test_only_the_tasks_with_a_moving_object_emit_its_position_and_velocity():
+    emitted = {}
+    for task in ALL_TASKS:
+        env = make_env(task, num_envs=1, seed=0)
+        emitted[task] = {keys.OBJECT_POSITION, keys.OBJECT_VELOCITY} & set(env.observation_spec.keys())
+        env.close()
+    moving = {"chaser2d", "catcher2d", "chaser2d_multitexture", "catcher3d", "keepup3d", "keepup3d_high_penalty"}
+    assert {task for task, found in emitted.items() if found == {keys.OBJECT_POSITION, keys.OBJECT_VELOCITY}} == moving
+    assert all(not emitted[task] for task in set(ALL_TASKS) - moving)  # hopper, swimmer, walker: no object
+
+
 @pytest.mark.parametrize("task", ALL_TASKS)
 def test_same_seed_same_rollout_and_different_seeds_differ(task):
     rollouts = []
