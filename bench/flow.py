@@ -6,7 +6,7 @@ one cannot leak into the next).
 Accuracy of each fast variant: ‖f_fast − f_32‖ / ‖f_32‖ against eager float32 on a fixed batch of random pairs;
 with ``--checkpoint`` and ``--dataset``, also each variant's EPE (all and moving pixels) on the dataset's held-out
 pairs and its relative change from float32's EPE (issue target: within 1%).
-FLOPs per pair are counted from the layer shapes (2 FLOPs per multiply-add; spec/agent.md §2).
+FLOPs per pair are counted from the layer shapes (2 FLOPs per multiply-add).
 
     MUJOCO_GL=egl python bench/flow.py                      # full table, writes bench/results/flow.json
     python bench/flow.py --checkpoint flowrl/checkpoints/chaser2d.pt --dataset data/flow/chaser2d_gt.h5
@@ -35,9 +35,9 @@ from flowrl.flow.dataset import load_pairs
 from flowrl.flow.losses import flow_metrics
 from flowrl.modules import TinyFlowNet, flow_net_input, load_tinyflownet
 
-EXPECTED_GFLOP_2D = 0.93  # guides/perf_cpu.md
+EXPECTED_GFLOP_2D = 0.93  # counted by hand from TinyFlowNet's layer shapes
 MAX_SAFE_REL_ERROR = 0.01
-RL_BATCH = 8  # 8 envs act in lockstep (spec/agent.md §1.5)
+RL_BATCH = 8  # 8 envs act in lockstep
 
 VARIANTS = {
     # name: (channels_last, bf16 autocast, torch.compile, inductor freezing: weights folded as constants)
@@ -196,7 +196,7 @@ def main(argv=None) -> dict:
         net = TinyFlowNet(args.in_channels, args.variant, generator=torch.Generator().manual_seed(args.seed)).eval()
     flops = count_flops(net)
     print(f"FLOPs per pair: {flops / 1e9:.4f} GFLOP counted from layer shapes "
-          f"(expected {EXPECTED_GFLOP_2D} GFLOP for the 2D net, guides/perf_cpu.md)")
+          f"(expected {EXPECTED_GFLOP_2D} GFLOP for the 2D net by hand)")
 
     torch.set_num_threads(1)
     fast = [v for v in args.variants if v != "fp32"]

@@ -1,6 +1,6 @@
 """End-to-end PPO training frames/s from pixels on Chaser2d: flowrl-train against stable-baselines3 PPO.
 
-Both sides train the same task with the same batch layout and PPO settings (spec/agent.md §4.1: 8 envs x 128
+Both sides train the same task with the same batch layout and PPO settings (the authors': 8 envs x 128
 steps, minibatch 256, 2 epochs, lr 1e-4, clip 0.2 with value clip 0.2, no entropy term, vf weight 0.5, grad-norm
 0.5, gamma 0.99, lambda 0.95, CPU) and render the same frames the same way:
 
@@ -379,7 +379,7 @@ def _render_time(stats: dict) -> float:
 
 
 def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
-    """Splits the profiled run into the costs the issue names; inclusive times, nested ones subtracted."""
+    """Splits the profiled run into the costs it reports; inclusive times, nested ones subtracted."""
     import torch
 
     stats = pstats.Stats(profiler).stats

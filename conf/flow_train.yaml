@@ -1,4 +1,4 @@
-# Train TinyFlowNet on a teacher dataset (paper supplement; spec/agent.md §3).
+# Train TinyFlowNet on a teacher dataset (paper supplement).
 #   flowrl-flow-data task=chaser2d && flowrl-flow-train task=chaser2d                  # the code's 600k-step schedule
 #   flowrl-flow-train task=chaser2d schedule=cpu                                      # the CPU preset (shipped nets)
 defaults:

@@ -1,5 +1,5 @@
 # @package _global_
-# PPO as the authors' code ran it (spec/agent.md §4.1; baselines ppo2 with run_mujoco_imvec's defaults).
+# PPO as the authors' code ran it (baselines ppo2 with run_mujoco_imvec's defaults).
 ppo:
   num_envs: 8
   steps_per_env: 128     # nsteps: a batch is 8 x 128 = 1024 transitions
@@ -16,6 +16,6 @@ ppo:
   code_advantage_norm: true   # (A - mean) / (population std + 1e-8) per minibatch
   value_loss: per_sample      # V_i against R_i; all_pairs: every V_i against every R_j, the authors' LSTM loss
   bootstrap_truncation: false # the code treats time-outs as terminal; true bootstraps them
-  values_from_rollout: true   # GAE reuses V(s) computed with the actions (same advantages, ~15% faster); false: re-run the critic
+  values_from_rollout: true   # GAE reuses V(s) of the rollout (same advantages, faster: bench/README.md); false: re-run the critic
   normalize_state: true       # running mean/std of the robot vector (ImVecNormalize)
   scale_reward: true          # reward / std of a running discounted return

@@ -11,7 +11,7 @@ gets. This command plays ``episodes`` episodes of the run's task and input with 
 
 Every policy sees the same initial states (the env is rebuilt with the same seed for each), so the comparison is
 paired by episode; the normaliser statistics are the checkpoint's, frozen. The score is the paper's (the episode sum
-of the task's ``scoring_reward``, spec/envs.md §1.5); the return is the raw shaped one. Each policy after the first
+of the task's ``scoring_reward``); the return is the raw shaped one. Each policy after the first
 is compared with the first by Welch's two-sided t-test on the scores (unequal variances; ``scipy.stats.ttest_ind``).
 
 Example:

@@ -1,6 +1,6 @@
 """The authors' PPO objective and advantage estimator as configured TorchRL ``ClipPPOLoss`` and ``GAE``.
 
-What the code optimises per minibatch (spec/agent.md §4.1; Schulman et al. 2017 with the baselines ppo2 extras)::
+What the code optimises per minibatch (Schulman et al. 2017 with the baselines ppo2 extras)::
 
     A    = (A - mean(A)) / (std(A) + 1e-8)                      population std, over the minibatch
     pg   = mean(max(-A·ρ, -A·clip(ρ, 1 - 0.2, 1 + 0.2)))         ρ = π(a|s) / π_old(a|s)
@@ -34,7 +34,7 @@ from torchrl.objectives.value import GAE
 from flowrl import keys
 
 CLIP_EPSILON = 0.2
-"""Ratio clip and value clip (constant; spec/agent.md §4.1)."""
+"""Ratio clip and value clip (constant)."""
 CRITIC_COEFF = 0.25
 """vf_coef 0.5 times the code's ½ on the squared error (TorchRL's l2 has no ½)."""
 GAMMA, LMBDA = 0.99, 0.95
@@ -104,7 +104,7 @@ def make_ppo_loss(
     code_advantage_norm: bool = True,
     value_loss: str = "per_sample",
 ) -> ClipPPOLoss:
-    """The code's PPO loss (spec/agent.md §4.1): clip 0.2, no entropy, L2 critic with weight 0.25, value clip 0.2.
+    """The code's PPO loss: clip 0.2, no entropy, L2 critic with weight 0.25, value clip 0.2.
 
     Sum ``loss_objective`` and ``loss_critic`` of its output for the total (there is no ``loss_entropy``).
 

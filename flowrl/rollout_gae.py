@@ -1,9 +1,9 @@
 """GAE from the values the collection policy already computed (one critic pass per rollout saved twice over).
 
-The code's ppo2 runner stores V(s_t) with every action and bootstraps the last step with V(s_T) (spec/agent.md
-§4.1); TorchRL's ``GAE`` with a value network instead re-runs the critic over the whole rollout, on the root
-observations and on ``next`` — two extra trunk passes over 1024 frames, ~18% of a PPO iteration on a CPU
-(bench/train.py). Here the collection policy is the actor followed by the value head (the trunk output is
+The code's ppo2 runner stores V(s_t) with every action and bootstraps the last step with V(s_T)
+(baselines ppo2); TorchRL's ``GAE`` with a value network instead re-runs the critic over the whole rollout, on the root
+observations and on ``next`` — two extra trunk passes over 1024 frames, a large share of a PPO iteration on a CPU
+(bench/README.md measures it). Here the collection policy is the actor followed by the value head (the trunk output is
 already there), so the rollout carries V(s_t); V(s'_t) is V(s_{t+1}) of the same row wherever the env went on
 without a reset, and the critic runs only where it did not: after an episode end (s'_t is the final
 observation, which the next row does not hold) and at the rollout's last step. The advantages equal

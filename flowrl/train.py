@@ -1,6 +1,6 @@
 """``flowrl-train``: PPO (Schulman et al. 2017) from pixels on a flowrl task with one of the paper's inputs.
 
-The loop is the authors' baselines ppo2 run (spec/agent.md §4) on TorchRL parts: a ``Collector`` over one batched
+The loop is the authors' baselines ppo2 run on TorchRL parts: a ``Collector`` over one batched
 env of ``ppo.num_envs`` instances, ``GAE`` once per rollout, ``ClipPPOLoss`` over ``epochs`` x ``minibatches``
 shuffled minibatches (whole env rows for the LSTM agent), Adam with a global gradient-norm clip. Every
 ``checkpoint_every_frames`` the run saves ``checkpoint.pt`` (agent, optimiser, normaliser statistics, frame count,

@@ -1,4 +1,4 @@
-"""make_ppo_loss and make_gae against the code's formulas (spec/agent.md §4.1), computed by hand with plain torch."""
+"""make_ppo_loss and make_gae against the code's formulas, computed by hand with plain torch."""
 
 import math
 
@@ -44,7 +44,7 @@ def _tiny_agent():
 
 
 def _log_prob(action, mu, log_sigma):
-    """-neglogp of spec/agent.md §1.3."""
+    """-neglogp as the code computes it."""
     return -(0.5 * (((action - mu) / log_sigma.exp()) ** 2).sum(-1) + 0.5 * math.log(2 * math.pi) * 2
              + log_sigma.sum(-1))
 
@@ -64,7 +64,7 @@ def _batch_and_expected(std_correction):
         keys.VALUE_TARGET: (v_old + RETURN_SHIFT).unsqueeze(-1),
     }, batch_size=[N])
 
-    # spec/agent.md §4.1, written out
+    # the code's loss, written out
     a = (ADVANTAGE - ADVANTAGE.mean()) / (ADVANTAGE.std(correction=std_correction) + 1e-8)
     rho = (log_prob - batch[keys.ACTION_LOG_PROB]).exp()
     pg = torch.max(-a * rho, -a * rho.clamp(0.8, 1.2)).mean()
@@ -186,7 +186,7 @@ VALUE_IN = "value_in"
 
 
 def _all_pairs_reference(values, old_values, returns, clip=0.2):
-    """The code's broadcast loss, ½·mean over all (i, j) of max((V_i - R_j)², (V_old,j + clip(V_i - V_old,j) - R_j)²),
+    """The code's broadcast loss, ½·mean over (i, j) of max((V_i - R_j)², (V_old,j + clip(V_i - V_old,j) - R_j)²),
     written as the double loop it stands for."""
     v, v_old, r = (np.asarray(x, dtype=np.float64) for x in (values, old_values, returns))
     n = len(v)

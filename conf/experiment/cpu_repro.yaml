@@ -1,5 +1,5 @@
 # @package _global_
-# The CPU-scale reproduction of docs/results/ (issue 7): Chaser2d and Catcher2d x image / image stack / image
+# The CPU-scale reproduction of docs/results/: Chaser2d and Catcher2d x image / image stack / image
 # difference / exact flow / TinyFlowNet flow x 3 seeds, 32,768 frames each (32 PPO updates; the paper's Fig. 5
 # runs are 610x longer), 30 runs. On a 2-core machine, one run at a time takes ~1.5 h (TinyFlowNet runs are the
 # slow ones: one net forward per env step):

@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Fig. 5 (§4.2): the four tasks with moving objects x image / stack / diff / LSTM / segmentation / flow, and
 # the LSTM with a per-sample value loss (lstm_per_sample, not in the paper; see ppo.value_loss below),
-# 20M frames each. The paper gives no seed count for these tasks (spec/agent.md §4.2); 3 seeds: 84 runs.
+# 20M frames each. The paper gives no seed count for these tasks; 3 seeds: 84 runs.
 #   flowrl-train -m experiment=fig5_dynamic                                                  # one run after another
 #   flowrl-train -m experiment=fig5_dynamic hydra/launcher=joblib hydra.launcher.n_jobs=8   # 8 local runs at a time
 #   flowrl-train -m experiment=fig5_dynamic hydra/launcher=slurm seed='range(8)'            # SLURM, 8 seeds
@@ -11,7 +11,7 @@
 resume: true
 ppo:
   # input=lstm trains with the authors' all-pairs value loss, as the paper's LSTM curves did; lstm_per_sample is the
-  # same agent with the per-sample loss; every other input is feed-forward and per-sample (docs/fidelity.md, "PPO")
+  # same agent with the per-sample loss; every other input is feed-forward and per-sample (docs/fidelity.md PPO6)
   value_loss: ${oc.select:input.figure_value_loss,per_sample}
 
 hydra:

@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Fig. 6 (§4.2, "Varying the target speed"): Catcher2d with the ball at several speeds x the Fig. 5 inputs,
 # 3 seeds, 20M frames each. The paper's speeds start at 0.25 m/s (supplement); the code does not record the others
-# (spec/envs.md §4.5). We use 0.25, 0.5, 0.75 and 1.0 (the default): the 2D TinyFlowNets are trained on speeds from
+# We use 0.25, 0.5, 0.75 and 1.0 (the default): the 2D TinyFlowNets are trained on speeds from
 # 0.4 to 1.0, and at 0.25 the supplement takes the previous frame two steps back (frame gap 2), which moves the ball
 # as far per pair as speed 0.5 does. That one speed needs its own frame gap, so the figure takes two commands into
 # the same sweep directory (84 runs in all):
@@ -21,7 +21,7 @@ run_name: ${env.name}-${input.name}-v${env.kwargs.target_velocity}-s${seed}   # 
 resume: true
 ppo:
   # input=lstm trains with the authors' all-pairs value loss, as the paper's LSTM curves did; lstm_per_sample is the
-  # same agent with the per-sample loss; every other input is feed-forward and per-sample (docs/fidelity.md, "PPO")
+  # same agent with the per-sample loss; every other input is feed-forward and per-sample (docs/fidelity.md PPO6)
   value_loss: ${oc.select:input.figure_value_loss,per_sample}
 
 hydra:

@@ -15,15 +15,15 @@ from flowrl.envs._base import FlowMujocoEnv
 
 
 class Arm2dEnv(FlowMujocoEnv):
-    """A torque-controlled 2-link arm and a ball moving in the plane (paper §4.2, spec/envs.md §2-§4).
+    """A torque-controlled 2-link arm and a ball moving in the plane (paper §4.2).
 
-    Faithful to the authors' code by default (spec/envs.md §9):
+    Faithful to the authors' code by default (docs/fidelity.md):
 
-    * the reward is computed from the positions *before* the physics step (bug 1), i.e. from the
+    * the reward is computed from the positions *before* the physics step (ENV1), i.e. from the
       state the agent saw; ``reward_after_step=True`` measures after the step instead;
-    * distances are 3-D between body origins, and the ball flies 1 cm above the fingertip (bug 3), so
+    * distances are 3-D between body origins, and the ball flies 1 cm above the fingertip (ENV3), so
       the effective planar radii are sqrt(r^2 - 0.01^2);
-    * the control penalty uses the raw, unclipped action while MuJoCo clamps the torque (bug 6);
+    * the control penalty uses the raw, unclipped action while MuJoCo clamps the torque (ENV6);
     * observations read ``data.xpos`` as ``mj_step`` leaves it (no extra ``mj_forward``), which is what
       both the renderer and the authors' reward saw.
 
@@ -82,7 +82,7 @@ class Arm2dEnv(FlowMujocoEnv):
         """The authors' dense reward: cosine tolerance with bounds (0, 0.009) and margin 0.3.
 
         dm_control's ``rewards.tolerance(d, bounds, margin, sigmoid="cosine", value_at_margin=0)`` written out
-        for a scalar (spec/envs.md §1.3): 1 inside the bounds, else ``(1 + cos(pi x)) / 2`` for
+        for a scalar: 1 inside the bounds, else ``(1 + cos(pi x)) / 2`` for
         ``x = distance to the nearest bound / margin < 1``, else 0 (its scale ``arccos(-1) / pi`` is 1). The
         numpy version costs ~40 us a call, a fifth of an env-step of the raster-rendered tasks.
         """
@@ -135,7 +135,7 @@ class Arm2dEnv(FlowMujocoEnv):
                 keys.OBJECT_VELOCITY: Unbounded(shape=shape, device=self.device)}
 
     def _robot_state(self, i: int) -> np.ndarray:
-        """[cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y] (spec/envs.md §2.4)."""
+        """[cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y]."""
         data = self.physics[i]
         q, dq = data.qpos[self._arm_qpos], data.qvel[self._arm_qvel]
         return np.concatenate([np.cos(q), np.sin(q), dq, data.xpos[self._fingertip, :2]])
@@ -147,7 +147,7 @@ class Arm2dEnv(FlowMujocoEnv):
         q, dq = qpos[:, self._arm_qpos], qvel[:, self._arm_qvel]
         tip = np.array([d.xpos[self._fingertip] for d in self.physics])[:, :2]
         state = np.concatenate([np.cos(q), np.sin(q), dq, tip], axis=1)
-        # The physical state of the ball (qpos/qvel), also right after a respawn whose frame is stale (bug 2).
+        # The physical state of the ball (qpos/qvel), also right after a respawn whose frame is stale (ENV2).
         return {keys.STATE: torch.as_tensor(state, dtype=torch.float32),
                 keys.OBJECT_POSITION: torch.as_tensor(qpos[:, self._target_qpos], dtype=torch.float32),
                 keys.OBJECT_VELOCITY: torch.as_tensor(qvel[:, self._target_qvel], dtype=torch.float32)}

@@ -23,7 +23,7 @@ from flowrl.flow.ground_truth import GroundTruthFlow
 RENDERERS = ("auto", "mujoco", "raster")
 """Values of the ``renderer`` kwarg."""
 HIGH_RES_SIZE = 512
-"""Side of the high-resolution renders (the authors' ``add_high_res_output``, spec/envs.md §8)."""
+"""Side of the high-resolution renders (the authors' ``add_high_res_output``)."""
 
 
 @dataclasses.dataclass
@@ -43,10 +43,12 @@ class FlowMujocoEnv(EnvBase):
     own generator seeded with ``seed + i`` (as the authors seeded worker ``i``), so a trajectory does
     not depend on how many envs share the batch.
 
-    A task subclass declares class constants and implements three hooks on one instance ``i``:
+    A task subclass declares class constants and must implement three hooks on one instance ``i``:
     ``_initialize_episode(i)`` (sample the initial state into ``self.physics[i]``),
     ``_advance(i, action) -> StepOutcome`` (task logic plus the physics step) and
-    ``_robot_state(i) -> np.ndarray``.
+    ``_robot_state(i) -> np.ndarray``. Optional hooks (see "task hooks" below) add task-specific observation
+    keys (``_extra_specs``, ``_extra_observations``) or read every instance at once (``_observations``,
+    ``_robot_states``).
 
     Args:
         num_envs: physics instances in the batch.
@@ -65,8 +67,8 @@ class FlowMujocoEnv(EnvBase):
             :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
             spheres and capsules per frame as MuJoCo's meshes and per-vertex lighting would, all instances in
-            one call (~0.12 ms a frame at 84 px in a batch of 8, against ~1.2 ms through MuJoCo on Mesa
-            llvmpipe). Only for tasks with ``RASTER = True`` and ``render_quality="fast"`` (``ValueError``
+            one call (about a tenth of MuJoCo's time per frame on Mesa llvmpipe in a batch of 8, bench/README.md
+            measures both). Only for tasks with ``RASTER = True`` and ``render_quality="fast"`` (``ValueError``
             otherwise). ``"auto"`` (default): ``"raster"`` where allowed, else ``"mujoco"``; chosen because
             over random states (tests/envs/test_raster2d.py) 99.9% of the moving objects' pixels equal MuJoCo's
             in Chaser2d and Catcher2d (the rest are edge pixels that the two rasterisers' sub-pixel rules
@@ -85,7 +87,7 @@ class FlowMujocoEnv(EnvBase):
     FRAME_SKIP: ClassVar[int] = 1
     """mj_steps per env step."""
     DEFAULT_FRAME_GAP: ClassVar[int] = 1
-    """``frame_gap`` when none is given: the lag the authors' code used for this task (spec/agent.md §0)."""
+    """``frame_gap`` when none is given: the lag the authors' code used for this task."""
     STATE_DIM: ClassVar[int]
     ACTION_DIM: ClassVar[int]
     RASTER: ClassVar[bool] = False

@@ -54,14 +54,14 @@ def fetch_assets_dir() -> Path:
 
 
 def split_views(pixels: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Returns the (top, side) RGB views ``[*B, 3, H, W]`` of 3D ``pixels`` ``[*B, 6, H, W]`` (spec/envs.md §1.4)."""
+    """Returns the (top, side) RGB views ``[*B, 3, H, W]`` of 3D ``pixels`` ``[*B, 6, H, W]``."""
     if pixels.shape[-3] != 6:
         raise ValueError(f"expected 6 channels [top RGB, side RGB] on dim -3, got shape {tuple(pixels.shape)}")
     return pixels[..., 0:3, :, :], pixels[..., 3:6, :, :]
 
 
 class FetchEnv(FlowMujocoEnv):
-    """The gym Fetch robot with no actuators, its gripper welded to a mocap body (paper §4.2, spec/envs.md §1.2, §5).
+    """The gym Fetch robot with no actuators, its gripper welded to a mocap body (paper §4.2).
 
     The scene is the task's MJCF (floor, light, ball) around gymnasium-robotics' ``fetch/robot.xml`` and
     ``fetch/shared.xml``, edited as the authors' robot_catcher.xml / robot_keep_up.xml edit them: the mocap's
@@ -70,8 +70,8 @@ class FetchEnv(FlowMujocoEnv):
 
     The agent moves the mocap target, never a joint: each step re-seats the mocap on the gripper's current
     pose and adds the task's increment (the orientation "delta" is added to the quaternion's components,
-    MuJoCo normalises it; bug 17). One step runs ``FRAME_SKIP`` Euler substeps of 2 ms, then locks the
-    fingers (qpos := 0, qvel left alone, bug 16) and calls ``mj_forward``. Every episode starts from the
+    MuJoCo normalises it; docs/fidelity.md ENV11). One step runs ``FRAME_SKIP`` Euler substeps of 2 ms, then locks the
+    fingers (qpos := 0, qvel left alone, ENV14) and calls ``mj_forward``. Every episode starts from the
     state the authors' ``_env_setup`` leaves: base placed, welds reset, mocap at the grip site plus
     ``MOCAP_OFFSET``, ``SETUP_STEPS`` env steps of settling (run once, at construction).
 
@@ -81,7 +81,7 @@ class FetchEnv(FlowMujocoEnv):
     slide joints (also right after a respawn whose frame is stale).
 
     Args:
-        no_movement: apply no action (the mocap stays at its setup pose), for flow datasets (spec §8).
+        no_movement: apply no action (the mocap stays at its setup pose), for flow datasets.
         arm_joint_limits: enforce the Fetch joint ranges that MuJoCo 1.50 ignored (see
             ``UNLIMITED_UNDER_MUJOCO_150``); False (the authors' behaviour) leaves them free.
         **base_kwargs: see :class:`FlowMujocoEnv`.
@@ -98,7 +98,7 @@ class FetchEnv(FlowMujocoEnv):
     FINGER_JOINTS: ClassVar[tuple[str, str]] = ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")
     FLOW_DATASET_KWARGS: ClassVar[dict] = {"no_movement": True}
     """How TinyFlowNet's data is rendered: the arm holds still and only the ball moves (the authors' checkpoint
-    directory names say no_movement, spec/agent.md §3.1)."""
+    directory names say no_movement)."""
 
     def __init__(self, no_movement: bool = False, arm_joint_limits: bool = False, **base_kwargs):
         self.no_movement, self.arm_joint_limits = bool(no_movement), bool(arm_joint_limits)
@@ -147,7 +147,7 @@ class FetchEnv(FlowMujocoEnv):
         """Hook: further task edits of the robot (the KeepUp pad); none by default."""
 
     def _run_setup(self) -> mujoco.MjData:
-        """The authors' ``_env_setup`` (spec/envs.md §5.2); returns the settled state every episode starts from."""
+        """The authors' ``_env_setup``; returns the settled state every episode starts from."""
         m = self.model
         data = mujoco.MjData(m)
         for name, value in self.BASE_QPOS.items():
@@ -203,7 +203,7 @@ class FetchEnv(FlowMujocoEnv):
         return self.physics[i].qvel[self._ball_qvel].copy()
 
     def _robot_state(self, i: int) -> np.ndarray:
-        """[grip pos (3), grip velocity * dt (3), r/l finger qvel * dt (2)] (spec/envs.md §5.7)."""
+        """[grip pos (3), grip velocity * dt (3), r/l finger qvel * dt (2)]."""
         data = self.physics[i]
         mujoco.mj_jacSite(self.model, data, self._jacp, None, self._grip)
         grip_velocity = self._jacp @ data.qvel

@@ -14,28 +14,28 @@ PAPER = "paper"
 
 
 class LocomotionEnv(FlowMujocoEnv):
-    """A gym v2 locomotion robot rendered by the authors' tracking camera (paper §4.1, spec/envs.md §7).
+    """A gym v2 locomotion robot rendered by the authors' tracking camera (paper §4.1).
 
     Per env step the raw action is written to ``ctrl`` (MuJoCo clamps it to [-1, 1]) and the physics
     runs FRAME_SKIP = 4 ``mj_step``; the reward is gym's
 
         (x_after - x_before) / dt + ALIVE_BONUS - CONTROL_COST * sum(a^2),
 
-    with ``x`` the forward root coordinate (``qpos[0]``) and ``a`` the raw, unclipped action (spec §1.1,
-    §9 item 6). ``score`` equals the reward, so its episode sum is the paper's return (spec §7.1).
+    with ``x`` the forward root coordinate (``qpos[0]``) and ``a`` the raw, unclipped action
+    (docs/fidelity.md ENV6). ``score`` equals the reward, so its episode sum is the paper's return.
     ``terminated`` is set on the step whose resulting state fails the task's health test (gym's
-    ``done``); episodes are truncated after MAX_STEPS = 1000 steps (spec §0).
+    ``done``); episodes are truncated after MAX_STEPS = 1000 steps.
 
     Observations: ``pixels`` from camera ``track`` (id 0, mode trackcom: it follows the robot's centre
     of mass), and ``state``, which is the authors' dummy vector ``[0.]`` (registered
-    ``vector_output=False``, spec/agent.md §6 item 12), or gym's observation vector with
+    ``vector_output=False``, ENV15), or gym's observation vector with
     ``vector_output=True``. Like the authors' renderer, the image shows the state as ``mj_step`` leaves
     its kinematics (no extra ``mj_forward``).
 
     Frame gap: the released code keeps a history of 4 frames, so ``pixels_prev`` is the frame 3 steps
-    back for all three tasks (DEFAULT_FRAME_GAP = 3, spec/agent.md §0 and §3.4). The paper says
+    back for all three tasks (DEFAULT_FRAME_GAP = 3). The paper says
     successive frames, except 4 steps back for Walker (PAPER_FRAME_GAP; paper supplement, "Training
-    TinyFlowNet details"; spec/agent.md §6 item 8):
+    TinyFlowNet details"; docs/fidelity.md ENV16):
     pass ``frame_gap="paper"`` (or any positive int) to choose.
 
     Args:

@@ -1,7 +1,7 @@
 """Raster2dRenderer: MuJoCo's "fast" image of a fixed-camera scene whose moving geoms are spheres and capsules.
 
-Why. The 2D tasks' frames cost ~1.3 ms each through MuJoCo's OpenGL path on a software GL (bench/README.md),
-which caps them well below issue #2's 10x target. Their camera is fixed and only four small primitives move
+Why. The 2D tasks' frames are slow through MuJoCo's OpenGL path on a software GL (bench/README.md measures them),
+which caps them well below 10x dm_control's plain render. Their camera is fixed and only four small primitives move
 (two capsule links and two spheres), so everything else can be drawn once by MuJoCo and cached.
 
 How. This reimplements what MuJoCo's classic renderer does (``src/render/classic/render_gl3.c`` and

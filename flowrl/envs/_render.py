@@ -10,7 +10,7 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class RenderQuality:
-    """What the renderer draws; shadows and multisampling cost ~10x on software GL (guides/perf_cpu.md)."""
+    """What the renderer draws; shadows and multisampling cost ~10x on software GL."""
 
     shadows: bool
     reflection: bool
@@ -71,7 +71,7 @@ class CameraRenderer:
         (float32, size x size) receives the metric z-depth: the distance along the camera's viewing axis,
         not along the pixel's ray (checked against a plane in tests/flow/test_ground_truth.py). Rows are
         top first, like :meth:`render`. Both come from one ``mjr_render`` in MuJoCo's segmentation mode,
-        read together, instead of the two passes ``mujoco.Renderer`` needs (guides/perf_cpu.md).
+        read together, instead of the two passes ``mujoco.Renderer`` needs.
         The "paper" preset's multisampling leaves ids and depth unchanged (the flow tests check it).
         """
         renderer = self._ensure()

@@ -12,17 +12,17 @@ from flowrl.envs._base import StepOutcome
 
 
 class Catcher2dEnv(Arm2dEnv):
-    """The 2D Catcher task as the authors' ``Catcher2d-v2`` runs it (spec/envs.md §4).
+    """The 2D Catcher task as the authors' ``Catcher2d-v2`` runs it.
 
     Balls enter at y = 0.25 (just above the image) heading 195-345 degrees, bounce off x = 0.028 and
     x = 0.207, and respawn when they leave below y = -0.25 or are caught. Reward per step:
     ``0.25 * (shaping(d) - 0.1 * |a|^2) + 2 * [d < 0.011]``, with the pre-step 3-D distance ``d``
     (an effective planar catch radius of 4.6 mm); ``score`` counts catches.
 
-    Faithful quirks (spec/envs.md §9): a respawn writes qpos/qvel without ``mj_forward`` (bug 2), so the
+    Faithful quirks (docs/fidelity.md): a respawn writes qpos/qvel without ``mj_forward`` (ENV2), so the
     returned frame and the next pre-step distance still see the old ball, which allows a double catch;
     ``forward_after_respawn=True`` fixes it. Respawns draw x from U(0.035, 0.185), resets from
-    U(0.05, 0.2) (bug 11).
+    U(0.05, 0.2) (ENV10).
 
     Example:
         >>> env = Catcher2dEnv(num_envs=2, seed=0, target_velocity=0.5)

@@ -1,4 +1,4 @@
-<!-- Catcher2d: a 2-link arm catches balls falling through a walled half-arena (spec/envs.md §4.1).
+<!-- Catcher2d: a 2-link arm catches balls falling through a walled half-arena.
      Every value below is the authors' half_reacher_m.xml, rewritten by us; no geom collides. -->
 <mujoco model="catcher2d">
   <compiler angle="radian" inertiafromgeom="true"/>

@@ -13,7 +13,7 @@ from flowrl.envs._fetch import CameraMount, FetchEnv
 
 
 class Catcher3dEnv(FetchEnv):
-    """The 3D Catcher task as the authors' ``Catcher3d-v1`` runs it (spec/envs.md §5).
+    """The 3D Catcher task as the authors' ``Catcher3d-v1`` runs it.
 
     A ball is thrown from x = 2.2 towards the robot on a parabola aimed at a random landing point on the
     catch plane z = 0.66. The action is a 3-D grip increment of up to 5 cm per step (0.04 s), zeroed
@@ -22,7 +22,7 @@ class Catcher3dEnv(FetchEnv):
     on the clipped action, where shaping is a linear tolerance (bounds 0-0.02, margin 0.8); ``score``
     counts catches. A caught ball, or one that falls below z = 0.1, is thrown again.
 
-    Faithful quirk (spec/envs.md §9, bug 2): a re-throw writes qpos/qvel without ``mj_forward``, so the
+    Faithful quirk (docs/fidelity.md, ENV2): a re-throw writes qpos/qvel without ``mj_forward``, so the
     returned frame still shows the ball where it was; ``forward_after_respawn=True`` fixes it.
 
     Args:

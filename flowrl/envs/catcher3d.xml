@@ -1,4 +1,4 @@
-<!-- Catcher3d: a mocap-welded Fetch arm catches balls thrown on parabolas (spec/envs.md §5.1).
+<!-- Catcher3d: a mocap-welded Fetch arm catches balls thrown on parabolas.
      Our rewrite of the authors' catcher.xml. The Fetch robot (robot.xml) and its shared assets, defaults and
      weld (shared.xml) come from the installed gymnasium-robotics package (fetch/); flowrl/envs/_fetch.py
      resolves the two includes there, points meshdir/texturedir at the package and applies the authors'

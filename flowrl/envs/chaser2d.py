@@ -11,13 +11,13 @@ from flowrl.envs._base import StepOutcome
 
 
 class Chaser2dEnv(Arm2dEnv):
-    """The 2D Chaser task as the authors' ``Chaser2d-v2`` runs it (spec/envs.md §2).
+    """The 2D Chaser task as the authors' ``Chaser2d-v2`` runs it.
 
     Reward per step: ``shaping(d) - 0.1 * |a|^2 + [d < 0.02]``, where ``d`` is the pre-step 3-D
     fingertip-ball distance; ``score = [d < 0.02]`` (an effective planar radius of 17.3 mm). The ball
     starts uniformly on the disk of radius 0.2, moves at ``target_velocity`` and has a velocity
     component negated whenever, after a step, that coordinate exceeds 0.205 in magnitude (a per-step
-    sign flip, so it may overshoot into the walls, spec bug 10). Episodes end only by truncation.
+    sign flip, so it may overshoot into the walls, docs/fidelity.md ENV9). Episodes end only by truncation.
 
     Example:
         >>> env = Chaser2dEnv(num_envs=4, seed=0)

@@ -1,4 +1,4 @@
-<!-- Chaser2d: a 2-link arm chases a ball that bounces inside a square arena (spec/envs.md §2.1).
+<!-- Chaser2d: a 2-link arm chases a ball that bounces inside a square arena.
      Every value below is the authors' reacher_m.xml, rewritten by us; no geom collides. -->
 <mujoco model="chaser2d">
   <compiler angle="radian" inertiafromgeom="true"/>

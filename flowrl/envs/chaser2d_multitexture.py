@@ -9,7 +9,7 @@ import numpy as np
 from flowrl.envs._base import StepOutcome
 from flowrl.envs.chaser2d import Chaser2dEnv
 
-# The authors' colour pairs (spec/envs.md §3); 255 * value truncated to uint8, as their texture modder does.
+# The authors' colour pairs; 255 * value truncated to uint8, as their texture modder does.
 _FIRST_COLOURS = np.array([[0.48841119, 0.61174386, 0.76590786], [0.51841799, 0.2968005, 0.18772123],
                            [0.08074127, 0.7384403, 0.44130922], [0.15830987, 0.87993703, 0.27408646]])
 _SECOND_COLOURS = np.array([[0.28468588, 0.25358821, 0.32756395], [0.1441643, 0.16561286, 0.96393053],
@@ -26,7 +26,7 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
     """Chaser2d whose sky (the background under the top-down camera) is re-painted every episode.
 
     The background ``k`` of each instance is drawn from that instance's seeded generator (the authors'
-    modder used an unseeded one, spec bug 7, which cannot be replicated meaningfully). Each background
+    modder used an unseeded one, docs/fidelity.md ENV7, which cannot be replicated meaningfully). Each background
     is a one-texel checkerboard of colour pair ``k`` over the whole 84x504 skybox bitmap. All instances
     share one model, so the bitmap is swapped on the GPU only when the next instance drawn needs a
     different one; the raster renderer (the default) keeps each background's static image instead.

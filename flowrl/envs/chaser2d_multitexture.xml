@@ -1,5 +1,5 @@
-<!-- Chaser2d with multi-texture backgrounds (spec/envs.md §3): the Chaser2d scene with an 84x84-per-face
-     skybox that the env re-paints per episode, and the authors' target material (bug 8: kept on purpose,
+<!-- Chaser2d with multi-texture backgrounds: the Chaser2d scene with an 84x84-per-face
+     skybox that the env re-paints per episode, and the authors' target material (docs/fidelity.md ENV8: kept on purpose,
      it renders the ball a deeper red than in Chaser2d). -->
 <mujoco model="chaser2d_multitexture">
   <compiler angle="radian" inertiafromgeom="true"/>

@@ -10,14 +10,14 @@ from flowrl.envs._locomotion import LocomotionEnv
 
 
 class HopperEnv(LocomotionEnv):
-    """The authors' ``HopperImg-v2`` (spec/envs.md §7.2): gym Hopper-v2 dynamics, DeepMind-style scene.
+    """The authors' ``HopperImg-v2``: gym Hopper-v2 dynamics, DeepMind-style scene.
 
     Reward ``dx/dt + 1 - 1e-3 * sum(a^2)`` with dt = 4 x 2 ms; terminated unless the state is finite,
     every component after the first two is below 100 in magnitude, the height ``qpos[1]`` exceeds 0.7
     and the pitch ``|qpos[2]|`` is below 0.2 (gym's Hopper-v2).
 
     Deviation from the authors' code, on purpose: their ground strip set no condim, inherited condim 1
-    and so made every foot contact **frictionless** (spec §7.2 and §9 item 5; the hopper then cannot
+    and so made every foot contact **frictionless** (docs/fidelity.md ENV5; the hopper then cannot
     move its centre of mass horizontally). Here the ground has gym's condim 3, i.e. normal friction
     (coefficient 2.0 from the foot). ``frictionless_floor=True`` restores the authors' condim 1.
 
@@ -59,6 +59,6 @@ class HopperEnv(LocomotionEnv):
                     and height > self.MIN_HEIGHT and abs(pitch) < self.MAX_PITCH)
 
     def gym_observation(self, i: int) -> np.ndarray:
-        """[qpos[1:], clip(qvel, +-10)]: height, pitch, 3 joint angles, then 6 velocities (spec §7.1)."""
+        """[qpos[1:], clip(qvel, +-10)]: height, pitch, 3 joint angles, then 6 velocities."""
         data = self.physics[i]
         return np.concatenate([data.qpos[1:], np.clip(data.qvel, -self.VELOCITY_CLIP, self.VELOCITY_CLIP)])

@@ -1,12 +1,12 @@
-<!-- Hopper: gym's one-legged hopper (Hopper-v2) in the authors' image scene hopper_img.xml (spec/envs.md §7.2).
-     Rewritten by us in local coordinates from the spec's global-coordinate facts: every body frame keeps the
+<!-- Hopper: gym's one-legged hopper (Hopper-v2) in the authors' image scene hopper_img.xml.
+     Rewritten by us in local coordinates from the authors' global-coordinate XML: every body frame keeps the
      original's (physically irrelevant) origin, so joint and geom offsets below are the global values minus
-     the body origin. The foot body's invalid "0.13/2" is 0.065 (spec §10). -->
+     the body origin. The foot body's invalid "0.13/2" is 0.065. -->
 <mujoco model="hopper">
   <compiler angle="degree" inertiafromgeom="true"/>
   <option integrator="RK4" timestep="0.002"/>
 
-  <!-- Scene style of the DeepMind Control Suite (paper §4.1); only skybox.xml's sky is defined (spec §9 item 9). -->
+  <!-- Scene style of the DeepMind Control Suite (paper §4.1); only skybox.xml's sky is defined (docs/fidelity.md). -->
   <include file="common/dmc_visual.xml"/>
   <visual>
     <map znear="0.02"/>
@@ -24,14 +24,14 @@
 
   <worldbody>
     <!-- Ground: a 1.6 m wide strip from x = -82 to 198. The authors' strip set no condim and so inherited
-         condim 1, which makes every foot contact frictionless (spec §9 item 5). We give it gym's condim 3;
+         condim 1, which makes every foot contact frictionless (docs/fidelity.md ENV5). We give it gym's condim 3;
          HopperEnv(frictionless_floor=True) sets it back to 1.
          Like the original, it keeps the default geom rgba, which tints the blue grid with the robot's sand. -->
     <geom name="ground" type="plane" pos="58 0 0" size="140 0.8 0.1" condim="3" material="grid"/>
 
     <!-- Robot: torso at z = 1.25 on two slides and a hinge, then thigh, leg and foot. -->
     <body name="torso" pos="0 0 1.25">
-      <!-- Side view from 3 m that follows the robot's centre of mass; camera id 0 (spec §7.1). -->
+      <!-- Side view from 3 m that follows the robot's centre of mass; camera id 0. -->
       <camera name="track" mode="trackcom" pos="0 -3 -0.25" xyaxes="1 0 0 0 0 1"/>
       <light name="light" mode="trackcom" pos="0 0 0.75"/>
       <joint name="rootx" type="slide" axis="1 0 0" pos="0 0 -1.25" armature="0" damping="0" limited="false"/>
@@ -54,7 +54,7 @@
     </body>
   </worldbody>
 
-  <!-- Torque motors, gear 200; the env passes the raw action and MuJoCo clamps ctrl to [-1, 1] (spec §1.1). -->
+  <!-- Torque motors, gear 200; the env passes the raw action and MuJoCo clamps ctrl to [-1, 1]. -->
   <actuator>
     <motor name="thigh_motor" joint="thigh_joint" gear="200" ctrlrange="-1 1"/>
     <motor name="leg_motor" joint="leg_joint" gear="200" ctrlrange="-1 1"/>

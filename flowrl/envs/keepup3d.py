@@ -13,7 +13,7 @@ from flowrl.envs._fetch import CameraMount, FetchEnv
 
 
 def roll_pitch(xmat: np.ndarray) -> tuple[float, float]:
-    """Returns gym's ``rotations.mat2euler`` roll and pitch of a row-major 3x3 rotation (spec/envs.md §6.4)."""
+    """Returns gym's ``rotations.mat2euler`` roll and pitch of a row-major 3x3 rotation."""
     r = xmat.reshape(3, 3)
     cos_pitch = np.hypot(r[2, 2], r[1, 2])
     roll = -np.arctan2(r[1, 2], r[2, 2]) if cos_pitch > 4 * np.finfo(np.float64).eps else 0.0
@@ -21,7 +21,7 @@ def roll_pitch(xmat: np.ndarray) -> tuple[float, float]:
 
 
 class KeepUp3dEnv(FetchEnv):
-    """The 3D KeepUp task as the authors' ``KeepUp3d-v1`` runs it (spec/envs.md §6).
+    """The 3D KeepUp task as the authors' ``KeepUp3d-v1`` runs it.
 
     A 15 x 15 cm pad sits on the gripper, held level at grip height 0.665. The action is
     (x increment, y increment, tilt about x, tilt about y), scaled by 0.015: the pad moves up to 1.5 cm
@@ -33,10 +33,10 @@ class KeepUp3dEnv(FetchEnv):
     with a linear tolerance (bounds 0-0.02, margin 0.5). When the ball falls below z = 0.4 the episode
     terminates and the reward is -1 (+0.2 if that step also scored).
 
-    Faithful quirks (spec/envs.md §9): the bounce is decided from the height before the physics step
-    (bug 1), counts any upward crossing of 0.8 (bug 14), termination replaces the reward rather than
-    adding to it (bug 14); every episode starts with the ball 1.5 m high already falling at the
-    -2.943 m/s it gained during the setup (bug 4); the tilt is added to quaternion components (bug 17).
+    Faithful quirks (docs/fidelity.md): the bounce is decided from the height before the physics step
+    (ENV1), counts any upward crossing of 0.8 (ENV11), termination replaces the reward rather than
+    adding to it (ENV11); every episode starts with the ball 1.5 m high already falling at the
+    -2.943 m/s it gained during the setup (ENV4); the tilt is added to quaternion components (ENV11).
 
     Args:
         **kwargs: see :class:`FetchEnv`.
@@ -73,7 +73,7 @@ class KeepUp3dEnv(FetchEnv):
     SQRT_2G: ClassVar[float] = 4.429446918
     DROP_HEIGHT: ClassVar[float] = 0.4
     DROP_REWARD: ClassVar[float] = -1.0
-    # Reset draws (spec/envs.md §6.3).
+    # Reset draws.
     HEADING_RANGE: ClassVar[tuple[float, float]] = (0.0, 6.283)
     RADIUS_RANGE: ClassVar[tuple[float, float]] = (0.06, 0.09)
     POSITION_NOISE: ClassVar[float] = 0.11
@@ -95,7 +95,7 @@ class KeepUp3dEnv(FetchEnv):
 
     # ------------------------------------------------------------------ task hooks
     def _initialize_episode(self, i: int) -> None:
-        """Restores the setup state (ball z velocity included, bug 4) and drops the ball near the pad."""
+        """Restores the setup state (ball z velocity included, ENV4) and drops the ball near the pad."""
         self._restore_setup(i)
         rng, data = self.rngs[i], self.physics[i]
         heading, radius = rng.uniform(*self.HEADING_RANGE), rng.uniform(*self.RADIUS_RANGE)

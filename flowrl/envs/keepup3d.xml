@@ -1,4 +1,4 @@
-<!-- KeepUp3d: a mocap-welded Fetch arm keeps a bouncy ball up with a pad (spec/envs.md §6.1).
+<!-- KeepUp3d: a mocap-welded Fetch arm keeps a bouncy ball up with a pad.
      Our rewrite of the authors' keep_up.xml. The Fetch robot (robot.xml) and its shared assets, defaults and
      weld (shared.xml) come from the installed gymnasium-robotics package (fetch/); flowrl/envs/_fetch.py
      resolves the two includes there, points meshdir/texturedir at the package and applies the authors'

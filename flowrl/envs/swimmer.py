@@ -10,7 +10,7 @@ from flowrl.envs._locomotion import LocomotionEnv
 
 
 class SwimmerEnv(LocomotionEnv):
-    """The authors' ``SwimmerImg-v2`` (spec/envs.md §7.4): gym Swimmer-v2 dynamics under a top-down camera.
+    """The authors' ``SwimmerImg-v2``: gym Swimmer-v2 dynamics under a top-down camera.
 
     Reward ``dx/dt - 1e-4 * sum(a^2)`` with dt = 4 x 10 ms; no alive bonus, never terminated (episodes
     end by truncation at 1000 steps). There are no contacts: the swimmer moves through a viscous medium
@@ -32,6 +32,6 @@ class SwimmerEnv(LocomotionEnv):
     RESET_NOISE: ClassVar[float] = 0.1
 
     def gym_observation(self, i: int) -> np.ndarray:
-        """[qpos[2:], qvel]: heading and 2 joint angles, then 5 velocities (spec §7.1)."""
+        """[qpos[2:], qvel]: heading and 2 joint angles, then 5 velocities."""
         data = self.physics[i]
         return np.concatenate([data.qpos[2:], data.qvel])

@@ -1,13 +1,13 @@
-<!-- Swimmer: gym's three-link swimmer (Swimmer-v2) in the authors' image scene swimmer_img.xml (spec/envs.md §7.4),
+<!-- Swimmer: gym's three-link swimmer (Swimmer-v2) in the authors' image scene swimmer_img.xml,
      rewritten by us. It swims in a viscous medium (density 4000, viscosity 0.1) with no contacts at all: the
-     original's collision="predefined" with no <pair> is <flag contact="disable"/> in MuJoCo >= 3 (spec §10). -->
+     original's collision="predefined" with no <pair> is <flag contact="disable"/> in MuJoCo >= 3. -->
 <mujoco model="swimmer">
   <compiler angle="degree" inertiafromgeom="true"/>
   <option density="4000" integrator="RK4" timestep="0.01" viscosity="0.1">
     <flag contact="disable"/>
   </option>
 
-  <!-- The DeepMind Control Suite's headlight does the lighting (paper §4.1, spec §7.1). -->
+  <!-- The DeepMind Control Suite's headlight does the lighting (paper §4.1). -->
   <include file="common/dmc_visual.xml"/>
   <include file="common/gym_geom_texture.xml"/>
   <asset>
@@ -31,9 +31,9 @@
 
     <!-- Robot: three 1 m capsules in the plane, the torso on two slides and a hinge. -->
     <body name="torso" pos="0 0 0">
-      <!-- Straight down from 4 m (image-right = +x, image-up = +y), following the centre of mass (spec §7.4). -->
+      <!-- Straight down from 4 m (image-right = +x, image-up = +y), following the centre of mass. -->
       <camera name="track" mode="trackcom" pos="0 0 4" xyaxes="1 0 0 0 1 0"/>
-      <!-- Below the floor, so it lights nothing; kept for parity with the original (spec §9 item 18). -->
+      <!-- Below the floor, so it lights nothing; kept for parity with the original (docs/fidelity.md ENV18). -->
       <light name="light" mode="trackcom" pos="0 0 -2"/>
       <geom name="torso_geom" type="capsule" fromto="1.5 0 0 0.5 0 0" size="0.1" density="1000"/>
       <joint name="slider1" type="slide" axis="1 0 0" pos="0 0 0"/>

@@ -10,7 +10,7 @@ from flowrl.envs._locomotion import LocomotionEnv
 
 
 class WalkerEnv(LocomotionEnv):
-    """The authors' ``Walker2dImg-v2`` (spec/envs.md §7.3): gym Walker2d-v2 dynamics, DeepMind-style scene.
+    """The authors' ``Walker2dImg-v2``: gym Walker2d-v2 dynamics, DeepMind-style scene.
 
     Reward ``dx/dt + 1 - 1e-3 * sum(a^2)`` with dt = 4 x 2 ms; terminated unless the height ``qpos[1]``
     is strictly between 0.8 and 2.0 and the pitch ``qpos[2]`` strictly between -1 and 1 (gym's
@@ -41,6 +41,6 @@ class WalkerEnv(LocomotionEnv):
                     and self.PITCH_RANGE[0] < pitch < self.PITCH_RANGE[1])
 
     def gym_observation(self, i: int) -> np.ndarray:
-        """[qpos[1:], clip(qvel, +-10)]: height, pitch, 6 joint angles, then 9 velocities (spec §7.1)."""
+        """[qpos[1:], clip(qvel, +-10)]: height, pitch, 6 joint angles, then 9 velocities."""
         data = self.physics[i]
         return np.concatenate([data.qpos[1:], np.clip(data.qvel, -self.VELOCITY_CLIP, self.VELOCITY_CLIP)])

@@ -1,12 +1,12 @@
-<!-- Walker: gym's planar biped (Walker2d-v2) in the authors' image scene walker2d_img.xml (spec/envs.md §7.3).
+<!-- Walker: gym's planar biped (Walker2d-v2) in the authors' image scene walker2d_img.xml.
      Rewritten by us in local coordinates from the original's global coordinates: every body frame keeps the
      original's (physically irrelevant) origin, so joint and geom offsets below are the global values minus
-     the body origin. Both feet's invalid "0.2/2" is 0.1 (spec §7.3). -->
+     the body origin. Both feet's invalid "0.2/2" is 0.1. -->
 <mujoco model="walker">
   <compiler angle="degree" inertiafromgeom="true"/>
   <option integrator="RK4" timestep="0.002"/>
 
-  <!-- Scene style of the DeepMind Control Suite (paper §4.1); only skybox.xml's sky is defined (spec §9 item 9). -->
+  <!-- Scene style of the DeepMind Control Suite (paper §4.1); only skybox.xml's sky is defined (docs/fidelity.md). -->
   <include file="common/dmc_visual.xml"/>
   <include file="common/skybox.xml"/>
   <include file="common/dmc_grid.xml"/>
@@ -27,7 +27,7 @@
 
     <!-- Robot: torso at z = 1.25 on two slides and a hinge, then a right and a left leg. -->
     <body name="torso" pos="0 0 1.25">
-      <!-- Side view from 3 m that follows the robot's centre of mass; camera id 0 (spec §7.3). -->
+      <!-- Side view from 3 m that follows the robot's centre of mass; camera id 0. -->
       <camera name="track" mode="trackcom" pos="0 -3 -0.25" xyaxes="1 0 0 0 0 1"/>
       <light name="light" mode="trackcom" pos="0 0 0.75"/>
       <joint name="rootx" type="slide" axis="1 0 0" pos="0 0 -1.25" armature="0" damping="0" limited="false"/>
@@ -66,7 +66,7 @@
     </body>
   </worldbody>
 
-  <!-- Torque motors, gear 100; the env passes the raw action and MuJoCo clamps ctrl to [-1, 1] (spec §1.1). -->
+  <!-- Torque motors, gear 100; the env passes the raw action and MuJoCo clamps ctrl to [-1, 1]. -->
   <actuator>
     <motor name="thigh_motor" joint="thigh_joint" gear="100" ctrllimited="true" ctrlrange="-1 1"/>
     <motor name="leg_motor" joint="leg_joint" gear="100" ctrllimited="true" ctrlrange="-1 1"/>

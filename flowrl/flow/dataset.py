@@ -133,7 +133,7 @@ class DatasetWriter:
 
 @dataclasses.dataclass
 class FlowPairs:
-    """Image pairs and teacher flow held in memory, as the authors trained on them (spec/agent.md §3.1).
+    """Image pairs and teacher flow held in memory, as the authors trained on them.
 
     ``pairs[i]`` is uint8 ``[2C, H, W]`` = [previous, current]; ``flow[i]`` float32 ``[2k, H, W]``.
     """

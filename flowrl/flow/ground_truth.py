@@ -1,7 +1,7 @@
 """Exact backward optical flow of a MuJoCo scene, from its rigid-body poses and one segmentation + depth render.
 
 The paper computes flow *backwards*, from the current frame to the previous one, so that the field sits on
-the object where it is in the current image (paper §3, spec/agent.md §2.1). For every pixel of the current
+the object where it is in the current image (paper §3). For every pixel of the current
 frame t this module:
 
 1. reads which body the pixel shows (segmentation: geom or site -> ``model.*_bodyid``) and its z-depth;
@@ -13,7 +13,7 @@ The flow is the displacement (dx, dy) in pixels of the rendered image from the c
 that projection: dx along image columns (right positive), dy along image rows (down positive). Static
 geometry under a fixed camera gets exactly zero; pixels that show no body (skybox), or a non-rigid object
 (tendon, flex, skin), or whose point was behind the camera at t - gap, get zero. Channels are (dx, dy) per
-camera in the given camera order, so a 2-view env gives ``[dx_0, dy_0, dx_1, dy_1]`` (spec/agent.md §2:
+camera in the given camera order, so a 2-view env gives ``[dx_0, dy_0, dx_1, dy_1]`` (as TinyFlowNet's:
 channels 0:2 belong to the first view).
 
 Two entry points:
@@ -203,7 +203,7 @@ def ground_truth_flow(source, state_t: np.ndarray, state_tm: np.ndarray, *, came
     from the poses ``mj_step`` left (no extra ``mj_forward``, ``flowrl/envs/_arm2d.py``). After plain steps
     the two differ by micrometres (RK4's last stage evaluates the poses at nearly the new qpos): < 1e-3 px
     of flow, and now and then one silhouette pixel. They differ for real where a task edits qpos after the
-    step without ``mj_forward`` (e.g. Catcher2d's respawn, spec/envs.md §9 bug 2): there the env's frame
+    step without ``mj_forward`` (e.g. Catcher2d's respawn, docs/fidelity.md ENV2): there the env's frame
     and flow still show the old pose.
 
     Args:

@@ -1,4 +1,4 @@
-"""TinyFlowNet's training loss and flow-quality metrics (paper supplement "Training TinyFlowNet details"; spec §3.2).
+"""TinyFlowNet's training loss and flow-quality metrics (paper supplement "Training TinyFlowNet details").
 
 Flow tensors are ``[*B, 2V, H, W]`` with V = 1 view (2D tasks) or 2 views (3D tasks), each view a (dx, dy) pair in
 pixels (the TinyFlowNet convention, see ``flowrl.modules.TinyFlowNet``). In 3D the channels are [top dx, top dy,
@@ -12,7 +12,7 @@ import torch
 DEFAULT_MOVING_THRESHOLD = 0.1
 """Pixels whose target flow is longer than this (pixels) count as moving in ``flow_metrics``.
 
-0.1 px is the authors' segmentation threshold (spec/agent.md §1.4, applied there per component); a ball moving
+0.1 px is the authors' segmentation threshold (applied there per component); a ball moving
 at the tasks' speeds shifts by more than 1 px per step, so static pixels (|flow| = 0 in ground truth) and moving
 ones are far apart on either side of it.
 """
@@ -47,7 +47,7 @@ FLOW_LOSS_WEIGHTINGS = ("code", "balanced")
 
 def flow_loss(flow: torch.Tensor, upflow: torch.Tensor, target: torch.Tensor, weighting: str = "code",
               moving_threshold: float = DEFAULT_MOVING_THRESHOLD) -> torch.Tensor:
-    """The authors' TinyFlowNet training loss (spec/agent.md §3.2; supplement FlowLoss_2D / FlowLoss_3D).
+    """The authors' TinyFlowNet training loss (supplement FlowLoss_2D / FlowLoss_3D).
 
     2D: 100 · mean over B×H×W of [EPE(flow, T) + 0.5 · EPE(upflow, T)].
     3D: 50 · mean over B×H×W of the same sum taken over both views. The authors' graph pairs output channels 2:4

@@ -1,6 +1,6 @@
 """``flowrl-flow-train``: train a TinyFlowNet on a teacher dataset (paper supplement "Training TinyFlowNet details").
 
-As the authors' graphs run it (spec/agent.md §3): the multi-scale EPE loss (``flow_loss``), Adam (0.9, 0.999, 1e-8),
+As the authors' graphs run it: the multi-scale EPE loss (``flow_loss``), Adam (0.9, 0.999, 1e-8),
 batch 8 drawn from a full shuffle of the training pairs, lr 1e-4 halved at 200k steps and every 100k after, 600k
 steps, the first 5% of the pairs held out for validation. ``schedule=cpu`` scales the schedule down.
 

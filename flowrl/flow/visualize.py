@@ -77,7 +77,7 @@ def difference_to_red_blue(prev_uint8: torch.Tensor, cur_uint8: torch.Tensor) ->
     """The paper's "Difference img" of Fig. S3: grayscale difference, positive part red, negative part blue.
 
     The caption does not say which frame is subtracted from which; we use previous − current, the sign of the
-    paper's image-difference input (spec/agent.md §1.4). Grayscale is ITU-R 601 luma (0.299 R + 0.587 G +
+    paper's image-difference input. Grayscale is ITU-R 601 luma (0.299 R + 0.587 G +
     0.114 B); a difference of 255 gray levels is full intensity.
     """
     if prev_uint8.dtype != torch.uint8 or cur_uint8.dtype != torch.uint8 or prev_uint8.shape != cur_uint8.shape:

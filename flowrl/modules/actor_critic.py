@@ -1,10 +1,10 @@
-"""make_actor_critic: the authors' PPO agent (spec/agent.md §1) as TorchRL actor and critic sharing one trunk.
+"""make_actor_critic: the authors' PPO agent as TorchRL actor and critic sharing one trunk.
 
 The only place that reads env specs and tensordict keys for the agent. Every variant of the paper is a keyword
 of the factory: the perception CNN (``perception``), the LSTM agent (``lstm``), TinyFlowNet trained from scratch
 inside the agent (``flow_from_scratch``) and the input mode (``image_keys``: what is concatenated on channels).
 
-Recurrent PPO data path (``lstm=True``; spec/agent.md §4.1):
+Recurrent PPO data path (``lstm=True``):
 
 1. Add ``recurrent_env_transforms(agent)`` to the env (``InitTracker`` marks episode starts in ``is_init``;
    the primer declares the LSTM state ``recurrent_state_h/c`` and zeroes it at resets).
@@ -48,11 +48,11 @@ PERCEPTIONS: dict[str, Callable[..., nn.Module]] = {
 (32/64 channels) and as Table S2 prints it (64/128). Each takes ``(in_channels, height=, width=, generator=)``."""
 
 POLICY_GAIN = 0.01
-"""Orthogonal gain of the policy-mean head (spec/agent.md §1.1)."""
+"""Orthogonal gain of the policy-mean head."""
 VALUE_GAIN = 1.0
 """Orthogonal gain of the value head and of the LSTM matrices."""
 LSTM_UNITS = 64
-"""Hidden size of the recurrent agent's LSTM (the MImVecPolicy default, spec/agent.md §1.4)."""
+"""Hidden size of the recurrent agent's LSTM (the MImVecPolicy default)."""
 
 
 class ActorCritic(NamedTuple):
@@ -84,12 +84,12 @@ def make_actor_critic(
     precision: str = "float32",
     generator: torch.Generator | None = None,
 ) -> ActorCritic:
-    """Builds the authors' agent for an env with these specs (Amiranashvili et al. 2018, Table S1; spec/agent.md §1).
+    """Builds the authors' agent for an env with these specs (Amiranashvili et al. 2018, Table S1).
 
     Perception CNN on the channel concatenation of ``image_keys`` -> concat with FC 64 + tanh of the state ->
     FC 64 + tanh (or a 64-unit LSTM) -> policy mean (gain 0.01) and value (gain 1.0). The policy is an unsquashed
     diagonal Gaussian with a state-independent log-std initialised to 0 (std 1); its sample goes to the env raw,
-    with no clipping or projection on the agent side (``safe=False``, spec/agent.md §4.4), and the stored
+    with no clipping or projection on the agent side (``safe=False``), and the stored
     log-prob is that of the raw sample, summed over action dims. Deterministic exploration uses the mean.
 
     Args:
@@ -99,14 +99,14 @@ def make_actor_critic(
             ``[pixels_stack]`` or ``[pixels, pixels_prev]`` (stack [cur, prev]), ``[pixels_diff]`` (difference),
             ``[flow_image]`` or ``[flow, pixels]`` (pretrained flow in front of the image),
             ``[motion_mask_image]`` (segmentation).
-        image_scales: one factor per image key; by default 1/255 for uint8 inputs (spec/agent.md §1.1) and 1 for
+        image_scales: one factor per image key; by default 1/255 for uint8 inputs and 1 for
             float inputs (already scaled by their transform).
         state_keys: vectors concatenated into the state branch (e.g. [normalised state, flow summary]).
         perception: a name in ``PERCEPTIONS``.
         lstm: replace the middle FC by a 64-unit LSTM; add ``recurrent_env_transforms(agent)`` to the env.
         flow_from_scratch: put a fresh TinyFlowNet (TF-default Glorot init) in the trunk, trained by the PPO
             loss: it sees [prev, cur] / 255 from ``flow_pair_keys`` and its full-resolution flow is concatenated
-            in front of the images (spec/agent.md §1.4).
+            in front of the images.
         flow_pair_keys: (previous frame, current frame) keys fed to the TinyFlowNet (uint8 pixels are divided
             by 255, float frames are taken as they are).
         flow_variant: TinyFlowNet variant (``"code"`` or ``"paper"``).

@@ -1,4 +1,4 @@
-"""NatureCNN: the default perception part of the RL network (paper Table S1, spec/agent.md §1.2)."""
+"""NatureCNN: the default perception part of the RL network (paper Table S1)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ class NatureCNN(nn.Module):
     """The Nature DQN convolutions without their FC 512: conv 32 8x8/4, 64 4x4/2, 64 3x3/1, VALID, ReLU, flatten.
 
     The flattened conv output goes straight to the middle part (the authors' ``mujoco_cnn``); with 84x84 input
-    that is 64·7·7 = 3136 features. Weights are orthogonal with gain √2, biases 0 (spec/agent.md §1.1).
+    that is 64·7·7 = 3136 features. Weights are orthogonal with gain √2, biases 0.
     The input must already be float and scaled (the trunk divides uint8 pixels by 255).
 
     Args:

@@ -1,4 +1,4 @@
-"""Orthogonal initialisation as the authors' a2c ``ortho_init`` does it (spec/agent.md §1.1).
+"""Orthogonal initialisation as the authors' a2c ``ortho_init`` does it.
 
 The TF code flattens a conv kernel ``[kh, kw, Cin, Cout]`` to a ``(kh·kw·Cin, Cout)`` matrix, takes the
 orthonormal factor of NumPy's SVD of a Gaussian matrix of that shape and scales it by the gain; biases start
@@ -24,14 +24,14 @@ import torch
 from torch import nn
 
 SQRT2 = math.sqrt(2.0)
-"""The gain of every perception conv, the state FC and the middle FC (spec/agent.md §1.1)."""
+"""The gain of every perception conv, the state FC and the middle FC."""
 
 
 def orthogonal_init_(module: nn.Module, gain: float, generator: torch.Generator | None = None) -> nn.Module:
     """Orthogonal weights scaled by ``gain`` and zero biases for a ``Linear``, ``Conv2d`` or ``LSTM``; returns it.
 
     For an ``nn.LSTM`` every input-to-hidden and hidden-to-hidden matrix gets the gain and every bias is zeroed
-    (PyTorch has two biases where TF has one, both 0: the sum is the TF bias, spec/agent.md §1.4).
+    (PyTorch has two biases where TF has one, both 0: the sum is the TF bias).
     """
     if gain <= 0:
         raise ValueError(f"orthogonal_init_ needs a positive gain, got {gain!r}")

@@ -1,4 +1,4 @@
-"""ResidualCNN: the deep residual perception part (the authors' ``large_cnn``; paper Table S2, spec/agent.md §1.4)."""
+"""ResidualCNN: the deep residual perception part (the authors' ``large_cnn``; paper Table S2)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from flowrl.modules.orthogonal_init import SQRT2, orthogonal_init_
 
 VARIANTS = {"code": (32, 64), "paper": (64, 128)}
 """Channel widths (first conv, all later convs): ``code`` as released (~823k parameters in 2D with the heads),
-``paper`` as Table S2 prints them (~2.1M; spec/agent.md §6.6)."""
+``paper`` as Table S2 prints them (~2.1M; docs/fidelity.md NET1)."""
 
 FC_FEATURES = 110
 """Width of the final FC + ReLU (both versions)."""

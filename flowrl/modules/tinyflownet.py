@@ -1,6 +1,6 @@
 """TinyFlowNet: the small FlowNetS-style optical-flow network of Amiranashvili et al. (CoRL 2018), Table S3.
 
-Built layer for layer as the authors' TensorFlow code builds it (spec/agent.md §2), with TF "SAME" padding
+Built layer for layer as the authors' TensorFlow code builds it, with TF "SAME" padding
 semantics so that a ported TF checkpoint would give identical outputs. Checkpoint helpers save the weights
 together with the task, the channel count, the variant and free-form training metadata.
 """
@@ -19,7 +19,7 @@ from torch import nn
 VARIANTS = ("code", "paper")
 """``code``: the released code's graph; ``paper``: Table S3 as printed (no upsampled flow into the last layer)."""
 
-_LEAK = 0.1  # LeakyReLU slope after every layer, both flow outputs included (spec/agent.md §2)
+_LEAK = 0.1  # LeakyReLU slope after every layer, both flow outputs included
 _FORMAT = "flowrl.tinyflownet"
 _FORMAT_VERSION = 1
 
@@ -28,7 +28,7 @@ class _SameConv2d(nn.Conv2d):
     """3x3 convolution with TF "SAME" zero padding.
 
     Stride 1 pads 1 on every side, as PyTorch ``padding=1`` does. For stride 2 on an even size TF pads 0 before
-    and 1 after (spec/agent.md §2); PyTorch ``padding=1`` would shift the sampling grid by one pixel, so the
+    and 1 after; PyTorch ``padding=1`` would shift the sampling grid by one pixel, so the
     asymmetric pad is applied explicitly.
     """
 
@@ -47,14 +47,14 @@ def _upconv(in_channels: int, out_channels: int) -> nn.ConvTranspose2d:
 
 
 class TinyFlowNet(nn.Module):
-    """Predicts optical flow from a pair of frames (paper Table S3; code graph in spec/agent.md §2).
+    """Predicts optical flow from a pair of frames (paper Table S3, as the authors' graph; docs/fidelity.md TFN1).
 
     Units and conventions of the output: **pixels of the input image**, **backward flow** (current → previous, so
     the flow sits on the object where it is in the current frame, paper §3): for a pixel p = (column, row) of the
     current frame, p + flow(p) is where that scene point was in the previous frame. Channel 0 is dx along image
     columns (x to the right), channel 1 is dy along image rows (y downwards, row 0 at the top of the image). With
     12 input channels (3D tasks) the output has 4 channels: 0:2 = top view (dx, dy), 2:4 = side view (dx, dy),
-    following the [top, side] order of the views (spec/agent.md §2, "3D handling"). The network only learns
+    following the [top, side] order of the views (the authors' 3D handling). The network only learns
     these units from its training targets; an untrained net outputs arbitrary values.
 
     Args:
@@ -140,7 +140,7 @@ class TinyFlowNet(nn.Module):
 def flow_net_input(prev_uint8: torch.Tensor, cur_uint8: torch.Tensor) -> torch.Tensor:
     """Builds TinyFlowNet's input ``[prev, cur] / 255`` (float32) from two uint8 ``[*B, C, H, W]`` frames.
 
-    Previous frame first, as the authors feed it (spec/agent.md §2.1). With two-view frames ([top, side], C = 6)
+    Previous frame first, as the authors feed it. With two-view frames ([top, side], C = 6)
     this gives [prev top, prev side, cur top, cur side], the 12-channel 3D layout.
     """
     if prev_uint8.dtype != torch.uint8 or cur_uint8.dtype != torch.uint8:

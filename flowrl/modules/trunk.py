@@ -1,4 +1,4 @@
-"""ActorCriticTrunk: perception + state branch + middle FC, shared by policy and value (spec/agent.md §1.3)."""
+"""ActorCriticTrunk: perception + state branch + middle FC, shared by policy and value."""
 
 from __future__ import annotations
 
@@ -23,9 +23,9 @@ class ActorCriticTrunk(nn.Module):
     * ``pair`` (only with ``flow_net``): the previous and the current frame. Each is cast to float and multiplied
       by its entry of ``pair_scales``, the two are concatenated [prev, cur] on channels and ``flow_net`` maps
       them to ``(flow, upflow)``; the full-resolution ``flow`` is put *in front of* the images, with gradients
-      (the authors' TinyFlowNet trained from scratch, spec/agent.md §1.4).
+      (the authors' TinyFlowNet trained from scratch).
     * ``images``: image-like tensors ``[*B, C_i, H, W]``, each cast to float and multiplied by its entry of
-      ``image_scales`` (1/255 for uint8 pixels, spec/agent.md §1.1; 1 for inputs a transform already scaled,
+      ``image_scales`` (1/255 for uint8 pixels, as the authors' net divides; 1 for inputs a transform already scaled,
       such as a frame difference or a pretrained net's flow), then concatenated on channels in the given order.
     * ``states``: vectors ``[*B, D_j]``, concatenated (e.g. [normalised robot state, flow summary]).
 

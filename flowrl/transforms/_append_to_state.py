@@ -17,7 +17,7 @@ class AppendToStateTransform(PerObservationTransform):
     """Writes ``state <- [state, _extra(node)]``: values appended *after* the (normalised) robot state.
 
     The authors append the vector-flow summary unnormalised after the VecNormalize-normalised vector
-    (spec/agent.md §1.4 "Vector flow"), so this transform must come after :class:`StateNormTransform` in the chain;
+    (docs/fidelity.md IN4), so this transform must come after :class:`StateNormTransform` in the chain;
     a StateNormTransform on the same key later in the same ``Compose`` is refused when the specs are built.
     Subclasses implement ``_extra(node) -> [*B, K]`` and ``_extra_size(observation_spec) -> K``.
     """
@@ -39,7 +39,7 @@ class AppendToStateTransform(PerObservationTransform):
         for later in transforms_after(self):
             if isinstance(later, StateNormTransform) and state_key in later.in_keys:
                 raise ValueError(f"{who} appends unnormalised values to {state_key!r} and must come after "
-                                 f"StateNormTransform in the chain (spec/agent.md §1.4); move StateNormTransform first")
+                                 f"StateNormTransform in the chain; move StateNormTransform first")
         state: TensorSpec = spec_of(observation_spec, state_key, who)
         extra = self._extra_size(observation_spec)
         observation_spec[state_key] = Unbounded(shape=(*state.shape[:-1], state.shape[-1] + extra),

@@ -17,7 +17,7 @@ from flowrl.transforms._common import base_env_attribute, check_image_spec, rese
 class PreviousFrameTransform(Transform):
     """Pairs each image with the one ``frame_gap`` steps back and writes ``_motion(previous, current)``.
 
-    "Previous" is what the authors' envs return as ``last_image`` (spec/envs.md §2.4): the frame ``frame_gap`` steps
+    "Previous" is what the authors' envs return as ``last_image``: the frame ``frame_gap`` steps
     back, clamped to the first frame of the episode, so the first observation of an episode is paired with itself.
 
     State: unless ``prev_key`` is given, the transform keeps the last ``frame_gap + 1`` frames of every env,

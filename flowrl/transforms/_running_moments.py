@@ -16,7 +16,7 @@ class RunningMoments(nn.Module):
     """Running statistics of a stream of batches: mean 0, var 1 and count ``init_count`` before any data.
 
     Those initial values and the float64 precision are baselines' ``RunningMeanStd(epsilon=1e-4)`` defaults
-    (spec/agent.md §4.3). With ``shape=None`` the per-feature shape is taken from the first batch. The buffers are
+    (the authors' normaliser). With ``shape=None`` the per-feature shape is taken from the first batch. The buffers are
     in ``state_dict``; loading one into a fresh, still unshaped instance adopts the saved shapes.
     """
 

@@ -14,15 +14,14 @@ from torchrl.envs.transforms.utils import _get_reset
 from flowrl import keys
 from flowrl.transforms._common import reset_key_of
 
-EPISODE_SCORE = "episode_score"
-EPISODE_RETURN = "episode_return"
+EPISODE_SCORE, EPISODE_RETURN = keys.EPISODE_SCORE, keys.EPISODE_RETURN  # re-exported: flowrl.transforms offers them
 
 
 class EpisodeSumTransform(Transform):
     """Writes, at every step, the sum of each ``in_key`` since the episode began (zero at reset).
 
     Like TorchRL's ``RewardSum`` but for any ``[*B, 1]`` per-step key, rewards or observations: the authors' Monitor
-    logged the episode sum of ``info["scoring_reward"]`` as the paper's score (spec/envs.md §1.5), which flowrl envs
+    logged the episode sum of ``info["scoring_reward"]`` as the paper's score, which flowrl envs
     emit as the observation ``score``. Put it before any reward scaling to sum the raw reward. Sums restart per env
     on (partial) resets; the state is one buffer per key, not saved in ``state_dict``.
 

@@ -20,9 +20,9 @@ CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 """Where shipped TinyFlowNets live, one ``<task>.pt`` per task (``save_tinyflownet`` files)."""
 SAME_IMAGES_AS = {"keepup3d_high_penalty": "keepup3d"}
 """Tasks whose images (scene, cameras, object motion) are another task's: they share its TinyFlowNet. KeepUp3d's
-high-motion-penalty variant differs only in the reward (spec/envs.md §6.5)."""
+high-motion-penalty variant differs only in the reward."""
 PRECISIONS = ("bf16", "float32")
-"""``bf16``: bfloat16 autocast (the fast CPU path, guides/perf_cpu.md); ``float32``: full precision."""
+"""``bf16``: bfloat16 autocast (the fast CPU path); ``float32``: full precision."""
 
 
 def shipped_flow_checkpoints(directory: str | os.PathLike | None = None) -> list[str]:
@@ -59,7 +59,7 @@ def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None 
 
 
 class FlowTransform(PreviousFrameTransform):
-    """Runs a frozen TinyFlowNet on (previous, current) and writes the flow (paper §3, spec/agent.md §1.4 "Flow mode").
+    """Runs a frozen TinyFlowNet on (previous, current) and writes the flow (paper §3).
 
     The net sees ``[prev / 255, cur / 255]`` (previous first) and its full-resolution output is taken, without
     gradient, in the net's units (TinyFlowNet: pixels, backward flow). All envs of the batch go through one forward

@@ -16,7 +16,7 @@ from flowrl.transforms._common import spec_of
 class FlowVectorTransform(AppendToStateTransform):
     """Appends, per flow channel, the signed mean of its ``k`` = 6 largest-``|value|`` pixels to ``state``.
 
-    The authors' ``add_predicted_flow_to_vec`` (paper §4 "Analysis of motion representations", spec/agent.md §1.4):
+    The authors' ``add_predicted_flow_to_vec`` (paper §4 "Analysis of motion representations"):
     2 numbers for one view (x, y), 4 for two; appended **unnormalised after the normalised state**, so this
     transform comes after :class:`StateNormTransform` (checked within one ``Compose``). The image trunk then sees
     only the current image. Put it after a :class:`FlowTransform` writing ``flow`` (or a

@@ -13,7 +13,7 @@ from flowrl.transforms._specs import image_pair_spec
 
 
 class FrameDiffTransform(PreviousFrameTransform):
-    """Writes ``[cur / 255, (prev - cur) / 255]``, the authors' ``--diff_frames`` input (paper §4, spec/agent.md §1.4).
+    """Writes ``[cur / 255, (prev - cur) / 255]``, the authors' ``--diff_frames`` input (paper §4).
 
     Output (``out_key``, default ``pixels_diff``): float32 ``[*B, 2C, H, W]``, current image first (in [0, 1]), then
     previous minus current per channel (in [-1, 1]); ready for the perception trunk, which divides nothing further.

@@ -13,7 +13,7 @@ from flowrl.transforms._specs import image_pair_spec
 
 
 class FrameStackTransform(PreviousFrameTransform):
-    """Writes ``[cur, prev] / 255``, the authors' ``--stack_frames`` input (paper §4, spec/agent.md §0 and §1.4).
+    """Writes ``[cur, prev] / 255``, the authors' ``--stack_frames`` input (paper §4).
 
     Output (``out_key``, default ``pixels_stack``): float32 ``[*B, 2C, H, W]`` in [0, 1], **current image first**
     (the authors' env stacks [cur, last_image]; TorchRL's ``CatFrames`` puts the oldest frame first instead).

@@ -2,7 +2,7 @@
 
 Images are channels-first ``[*B, C, H, W]``. uint8 images are divided by 255; floating images are taken as
 already scaled to [0, 1] (e.g. after TorchRL's ``ToTensorImage``). Every motion input comes out float32, scaled
-the way the authors' networks see it (spec/agent.md §1.1: divide by 255, no mean subtraction; flow raw).
+the way the authors' networks see it (divide by 255, no mean subtraction; flow raw).
 """
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from __future__ import annotations
 import torch
 
 MOTION_MASK_THRESHOLD = 0.1
-"""The authors' "clip" network: a flow component counts as moving where ``|flow_c| > 0.1`` (spec/agent.md §1.4)."""
+"""The authors' "clip" network: a flow component counts as moving where ``|flow_c| > 0.1``."""
 FLOW_VECTOR_TOP_K = 6
-"""Vector flow: the mean of the 6 largest-magnitude values of each flow channel (spec/agent.md §1.4)."""
+"""Vector flow: the mean of the 6 largest-magnitude values of each flow channel."""
 
 
 # ------------------------------------------------------------------ images
@@ -34,7 +34,7 @@ def _check_pair(pixels_prev: torch.Tensor, pixels_cur: torch.Tensor) -> None:
 def frame_difference(pixels_prev: torch.Tensor, pixels_cur: torch.Tensor) -> torch.Tensor:
     """The image-difference input ``[cur, prev - cur] / 255``: ``[*B, 2C, H, W]`` float32.
 
-    As the authors' ``diff_frames`` builds it (spec/agent.md §1.4): current image first, then previous minus current,
+    As the authors' ``diff_frames`` builds it: current image first, then previous minus current,
     per channel (no grayscale, no abs). The first half lies in [0, 1], the second in [-1, 1].
     """
     _check_pair(pixels_prev, pixels_cur)
@@ -43,19 +43,19 @@ def frame_difference(pixels_prev: torch.Tensor, pixels_cur: torch.Tensor) -> tor
 
 
 def frame_stack(pixels_prev: torch.Tensor, pixels_cur: torch.Tensor) -> torch.Tensor:
-    """The image-stack input ``[cur, prev] / 255``: ``[*B, 2C, H, W]`` float32, current first (spec/agent.md §0)."""
+    """The image-stack input ``[cur, prev] / 255``: ``[*B, 2C, H, W]`` float32, current first."""
     _check_pair(pixels_prev, pixels_cur)
     return torch.cat([to_unit_float(pixels_cur), to_unit_float(pixels_prev)], dim=-3)
 
 
 def flow_net_pair(pixels_prev: torch.Tensor, pixels_cur: torch.Tensor) -> torch.Tensor:
-    """TinyFlowNet's input ``[prev, cur] / 255``: ``[*B, 2C, H, W]`` float32, previous first (spec/agent.md §2.1)."""
+    """TinyFlowNet's input ``[prev, cur] / 255``: ``[*B, 2C, H, W]`` float32, previous first."""
     _check_pair(pixels_prev, pixels_cur)
     return torch.cat([to_unit_float(pixels_prev), to_unit_float(pixels_cur)], dim=-3)
 
 
 def with_image(motion: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
-    """``[motion, image / 255]`` on channels: the flow and segmentation agents' input (spec/agent.md §1.4)."""
+    """``[motion, image / 255]`` on channels: the flow and segmentation agents' input."""
     if motion.dim() < 3 or motion.shape[:-3] != image.shape[:-3] or motion.shape[-2:] != image.shape[-2:]:
         raise ValueError(f"motion {tuple(motion.shape)} and image {tuple(image.shape)} must share batch and H, W")
     return torch.cat([motion.to(torch.float32), to_unit_float(image)], dim=-3)
@@ -97,7 +97,7 @@ def previous_frame_indices(is_first: torch.Tensor, frame_gap: int) -> tuple[torc
     ``is_first`` ``[*B, T]`` marks the root observations that start an episode (index 0 is always taken as a start:
     frames before the slice are unknown). For the root observation at t the previous frame is root ``max(t - gap,
     s)``, ``s`` the start of its episode; for ``next`` at t (frame t + 1 of that episode) it is root ``max(t + 1 -
-    gap, s)``: the env's "frame_gap steps back, clamped to the episode's first frame" (spec/envs.md §2.4).
+    gap, s)``: the env's "frame_gap steps back, clamped to the episode's first frame".
     Returns two int64 tensors ``[*B, T]`` of indices into the root observations.
     """
     if frame_gap < 1:
@@ -114,7 +114,7 @@ def running_moments_update(mean: torch.Tensor, var: torch.Tensor, count: torch.T
                            batch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Merges a batch ``[N, *shape]`` into running (mean, var, count) with Chan et al.'s parallel formula.
 
-    This is baselines' ``RunningMeanStd.update`` (spec/agent.md §4.3): the batch's own mean and population
+    This is baselines' ``RunningMeanStd.update``: the batch's own mean and population
     variance over dim 0 are combined with the running ones, weighted by the counts. Computed in float64.
     """
     batch = batch.to(torch.float64)

@@ -13,7 +13,7 @@ from flowrl.transforms._motion_with_image import MotionWithImageTransform
 class GroundTruthFlowTransform(MotionWithImageTransform):
     """Turns the env's ``flow_gt`` into the ground-truth-flow agent's input ``[flow_gt, image / 255]``.
 
-    The paper's ground-truth-flow agent (Fig. S4) has no released code (spec/agent.md §1.4); flowrl gives it the
+    The paper's ground-truth-flow agent (Fig. S4) has no released code; flowrl gives it the
     flow agent's exact layout, so the two differ only in where the flow comes from: with the defaults the output
     is float32 ``[*B, F + C, H, W]`` at ``flow_image``, the key and channel order of
     ``FlowTransform(with_image=True)``. With ``with_image=False`` it writes the flow alone at ``flow``, for

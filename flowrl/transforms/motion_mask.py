@@ -11,7 +11,7 @@ from flowrl.transforms._motion_with_image import MotionWithImageTransform
 
 
 class MotionMaskTransform(MotionWithImageTransform):
-    """Thresholds each flow component: 1.0 where ``|flow_c| > threshold``, else 0.0 (spec/agent.md §1.4 "clip").
+    """Thresholds each flow component: 1.0 where ``|flow_c| > threshold``, else 0.0.
 
     The authors' segmentation agent ("clip" flow key) thresholds the TinyFlowNet flow channel by channel at 0.1,
     giving 2 binary channels in 2D (x, y) or 4 with two views; not one magnitude mask. Put it after a

@@ -15,7 +15,7 @@ from flowrl.transforms._running_moments import RunningMoments, RunningStatsTrans
 class ReturnScalingTransform(RunningStatsTransform):
     """Replaces ``reward`` by ``clip(r / sqrt(Var(ret) + 1e-8), -10, 10)``, ``ret <- gamma * ret + r`` per env.
 
-    The reward half of the authors' ``ImVecNormalize`` (spec/agent.md §4.3): each env keeps a running discounted
+    The reward half of the authors' ``ImVecNormalize``: each env keeps a running discounted
     return that is **never reset at episode ends** (nor by any env reset), the variance of those returns is tracked
     over every step's batch (float64, initial mean 0, var 1, count 1e-4, updated before scaling) and the reward is
     divided by its square root, with **no mean subtraction**. TorchRL's ``RewardScaling`` is a fixed affine map and

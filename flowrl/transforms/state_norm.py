@@ -17,7 +17,7 @@ from flowrl.transforms._running_moments import RunningMoments, RunningStatsTrans
 class StateNormTransform(RunningStatsTransform):
     """Normalises ``state`` in place: ``clip((x - mean) / sqrt(var + 1e-8), -10, 10)`` with running statistics.
 
-    The authors' ``ImVecNormalize`` (baselines' VecNormalize, spec/agent.md §4.3): only the vector observation is
+    The authors' ``ImVecNormalize`` (baselines' VecNormalize): only the vector observation is
     normalised (images are not); float64 statistics start at mean 0, var 1, count 1e-4 and are updated before
     normalising with every batch of observations the agent sees, reset observations included, for the whole run.
     Each batch is merged exactly (its mean and population variance over all env rows, Chan et al.'s formula).

@@ -15,7 +15,7 @@ from flowrl.transforms._common import spec_of
 class TargetVelocityTransform(AppendToStateTransform):
     """Appends the dynamic object's velocity (``object_velocity``, m/s) to ``state``, unnormalised.
 
-    The paper's ground-truth-velocity agent (Fig. S4) has no released code; spec/agent.md §1.4 suggests the
+    The paper's ground-truth-velocity agent (Fig. S4) has no released code; the authors' code suggests the
     target's velocity "appended like the vector-flow input", which is what this does: after the normalised state,
     so it comes after :class:`StateNormTransform` (checked within one ``Compose``). flowrl's 2D envs emit
     ``object_velocity`` float32 ``[*B, 2]`` (world x, y).

@@ -1,9 +1,9 @@
-"""Facts and lookups shared by the Fetch task tests (spec/envs.md §5-§6)."""
+"""Facts and lookups shared by the Fetch task tests."""
 
 import numpy as np
 
 G, H = 9.81, 0.002  # gravity, MuJoCo timestep
-BALL_ORIGIN = np.array([2.2, 0.75, 1.0])  # the ball body; its slides add (q_x, q_y, q_z) (spec §5.1)
+BALL_ORIGIN = np.array([2.2, 0.75, 1.0])  # the ball body; its slides add (q_x, q_y, q_z)
 
 
 def ball_dofs(env):

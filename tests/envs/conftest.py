@@ -1,7 +1,7 @@
 """Shared tools for the 2D task tests: env factory with clean-up, scripted states, hand-computed expectations.
 
-Everything here is written from spec/envs.md §2.1 (geometry, camera) and §1.3 (the tolerance function),
-not from flowrl's code, so that tests compare the env against an independent reading of the spec.
+Everything here is written from the authors' scene (geometry, camera) and their tolerance function,
+not from flowrl's code, so that tests compare the env against an independent reading of the authors' code.
 """
 
 import math
@@ -16,15 +16,15 @@ from flowrl import keys
 from flowrl.envs import make_env
 
 UPPER_ARM = 0.1
-"""body1 sits 0.1 m along link0 (spec §2.1)."""
+"""body1 sits 0.1 m along link0."""
 FOREARM = 0.11
 """The fingertip body sits 0.11 m along link1, so the reach is 0.21 m."""
 FINGERTIP_Z, BALL_Z = 0.01, 0.02
-"""World heights of the fingertip and ball body origins: the 1 cm gap of spec bug 3."""
+"""World heights of the fingertip and ball body origins: the 1 cm gap of docs/fidelity.md ENV3."""
 ENV_DT = 0.02
 """RK4 timestep 0.01 s times frame_skip 2."""
 CAMERA_HEIGHT, CAMERA_FOVY_DEG = 0.6, 45.0
-"""Camera ``fixed``: at (0, 0, 0.6), looking straight down, MuJoCo's default fovy (spec §2.1)."""
+"""Camera ``fixed``: at (0, 0, 0.6), looking straight down, MuJoCo's default fovy."""
 
 
 def effective_radius(radius_3d: float) -> float:
@@ -33,7 +33,7 @@ def effective_radius(radius_3d: float) -> float:
 
 
 def shaping(distance: float) -> float:
-    """tolerance(d, bounds=(0, 0.009), margin=0.3, 'cosine', value_at_margin=0) written out (spec §1.3)."""
+    """tolerance(d, bounds=(0, 0.009), margin=0.3, 'cosine', value_at_margin=0) written out."""
     if distance <= 0.009:
         return 1.0
     normalised = (distance - 0.009) / 0.3
@@ -62,7 +62,7 @@ def angles_for_fingertip(x: float, y: float, elbow: float = 1.0) -> tuple[float,
 def pinhole_projection(world: np.ndarray, size: int = 84) -> tuple[float, float]:
     """(column, row) in continuous pixel coordinates (pixel c spans [c, c+1)) of a world point.
 
-    Camera at (0, 0, 0.6) looking down -z with image-right = +x and image-up = +y (spec §2.1), so the
+    Camera at (0, 0, 0.6) looking down -z with image-right = +x and image-up = +y, so the
     focal length in pixels is f = (H/2) / tan(fovy/2) and the depth of a point is 0.6 - z.
     """
     f = (size / 2) / math.tan(math.radians(CAMERA_FOVY_DEG) / 2)

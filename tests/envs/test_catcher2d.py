@@ -1,4 +1,4 @@
-"""Catcher2d physics, respawns and reward against spec/envs.md §4 and bugs 1-3, 11 of §9, computed by hand."""
+"""Catcher2d physics, respawns and reward and the code's quirks (docs/fidelity.md ENV1-3, ENV10), by hand."""
 
 import math
 
@@ -13,7 +13,7 @@ from _stats import assert_uniform, reset_draws  # tests/envs/_stats.py
 
 TASK = "catcher2d"
 HEADING = (1.0833 * math.pi, 1.9167 * math.pi)
-"""195 to 345 degrees: always downwards (spec §4.2 step 4)."""
+"""195 to 345 degrees: always downwards."""
 
 
 def headings(velocities):
@@ -37,7 +37,7 @@ def tracking_actions(probe, num_envs, lead):
 
 # ---------------------------------------------------------------------------------------------- reset
 def test_reset_draws_follow_the_spec(make):
-    """x ~ U(0.05, 0.2), y = 0.25, heading U(195 deg, 345 deg), speed exactly v (spec §4.2)."""
+    """x ~ U(0.05, 0.2), y = 0.25, heading U(195 deg, 345 deg), speed exactly v."""
     env = make(TASK, num_envs=200, seed=0)
     qpos, qvel = reset_draws(env, resets=2)  # 400 draws
     assert_uniform(qpos[:, 2], 0.05, 0.2)
@@ -79,7 +79,7 @@ def test_reflection_only_at_the_two_x_walls(make, arm2d):
 
 # ---------------------------------------------------------------------------------------------- respawn
 def test_ball_leaving_below_respawns_at_the_top_with_fresh_velocity(make, arm2d):
-    """y < -0.25 after the step: x ~ U(0.035, 0.185) (not the reset range, bug 11), y = 0.25, new velocity."""
+    """y < -0.25 after the step: x ~ U(0.035, 0.185) (not the reset range, ENV10), y = 0.25, new velocity."""
     n = 300
     env = make(TASK, num_envs=n, seed=3, target_velocity_delta=0.3)
     td = env.reset()
@@ -95,7 +95,7 @@ def test_ball_leaving_below_respawns_at_the_top_with_fresh_velocity(make, arm2d)
     assert_uniform(headings(velocity), *HEADING)
     assert_uniform(np.linalg.norm(velocity, axis=1), 0.7, 1.3)
     assert not out[keys.SCORE].any()
-    # Bug 2: no mj_forward after the respawn, so the body still sits where the step left the old ball.
+    # docs/fidelity.md ENV2: no mj_forward after the respawn, so the body still sits where the step left the old ball.
     stale = np.stack([probe.ball_xpos(i) for i in range(n)])
     np.testing.assert_allclose(stale, np.tile([0.1, -0.265, 0.02], (n, 1)), atol=1e-12)
     # The observation's object position is the physical (new) one.
@@ -112,7 +112,7 @@ def test_ball_leaving_below_respawns_at_the_top_with_fresh_velocity(make, arm2d)
 
 # ---------------------------------------------------------------------------------------------- reward
 def test_catch_radius_is_the_planar_equivalent_of_0_011(make, arm2d):
-    """A catch (score 1, +2, respawn) iff the pre-step 3-D distance < 0.011: planar < 4.58 mm (bug 3)."""
+    """A catch (score 1, +2, respawn) iff the pre-step 3-D distance < 0.011: planar < 4.58 mm (ENV3)."""
     radius = arm2d.effective_radius(0.011)
     assert radius == pytest.approx(0.0045826, abs=1e-7)
     offsets = [radius - 1e-4, radius + 1e-4, 0.0, 0.05]
@@ -186,7 +186,7 @@ def test_catch_decided_before_or_after_the_physics_step(make, arm2d, after_step)
 
 @pytest.mark.parametrize("forward_after_respawn", [False, True])
 def test_stale_ball_after_a_catch(make, arm2d, forward_after_respawn):
-    """Bug 2: after a catch the frame and the next pre-step distance still see the caught ball.
+    """docs/fidelity.md ENV2: after a catch the frame and the next pre-step distance still see the caught ball.
 
     A resting ball right over a resting fingertip is caught; without mj_forward the renderer still draws
     it there and the next step catches it a second time (+2, score 1). With ``forward_after_respawn`` the

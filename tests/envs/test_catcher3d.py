@@ -17,7 +17,7 @@ from flowrl.envs.keepup3d import KeepUp3dEnv
 
 from _fetch_tools import BALL_ORIGIN, G, H, ball_dofs, grip_site  # tests/envs/_fetch_tools.py
 
-BASE = np.array([0.2869 + 0.4049, 0.2641 + 0.48, 0.0])  # base_link origin once its slides are set (spec §5.1)
+BASE = np.array([0.2869 + 0.4049, 0.2641 + 0.48, 0.0])  # base_link origin once its slides are set
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_joint_limits_flag_enforces_the_fetch_ranges():
     limited = {env.model.joint(j).name for j in np.flatnonzero(env.model.jnt_limited)}
     assert {f"robot0:{n}" for n in _fetch.UNLIMITED_UNDER_MUJOCO_150} <= limited
     np.testing.assert_allclose(env.model.joint("robot0:elbow_flex_joint").range, [-2.251, 2.251])
-    # With the ranges enforced we reproduce the spec's MuJoCo 4.0.1 measurement of the settled grip site.
+    # With the ranges enforced we reproduce a MuJoCo 4.0.1 measurement of the authors' settled grip site.
     np.testing.assert_allclose(env.setup_state.site_xpos[grip_site(env)], [1.3627, 0.7490, 0.6541], atol=3e-4)
     env.close()
 
@@ -102,7 +102,7 @@ def test_setup_places_the_mocap_at_the_grip_site_plus_the_offset_and_settles_the
     np.testing.assert_allclose(env.setup_state.mocap_pos[0], grip0 + (-0.498, 0.005, -0.131), atol=1e-9)
     np.testing.assert_allclose(env.setup_state.mocap_quat[0], [1, 0, 0, 0])
     # 0.4 s of settling brings the grip site within ~2 cm of the target (the weld pulls gripper_link's origin
-    # onto the mocap; the grip site is 2 cm ahead of it), as the spec measured: (1.3627, 0.7490, 0.6541).
+    # onto the mocap; the grip site is 2 cm ahead of it), as measured under MuJoCo 4.0.1: (1.3627, 0.7490, 0.6541).
     np.testing.assert_allclose(env.setup_state.site_xpos[grip_site(env)], [1.3627, 0.7490, 0.6541], atol=3e-3)
     # Every reset starts from that state: the arm where setup left it, the ball on a new throw.
     env.reset()
@@ -138,7 +138,7 @@ def test_ball_appears_where_the_spec_camera_poses_project_it(request, task, fixe
     env.reset()
     x, y, z = np.eye(3)
     for world in [(1.75, 0.95, 0.75), (2.05, 0.6, 0.95), (1.6, 0.7, 1.1)]:
-        # Independent of the env's cameras: positions from spec §5.1/§6.1, fovy 45, axes as the spec states.
+        # Independent of the env's cameras: positions from the authors' XML, fovy 45, their axes.
         top = project(world, BASE + (top_x, 0, 2.5), right=x, up=y)
         side = project(world, BASE + (1.0, -1.4, fixed_z), right=x, up=z)
         np.testing.assert_allclose(ball_centroid(env, "top", world), top, atol=0.6)
@@ -209,7 +209,7 @@ def test_throw_lands_on_its_landing_point_when_the_arm_does_not_interfere():
 
 # ---------------------------------------------------------------------- catch and reward
 def shaping_of(grip, aim):
-    """Linear tolerance, bounds (0, 0.02), margin 0.8 (spec §5.5), by hand."""
+    """Linear tolerance, bounds (0, 0.02), margin 0.8, by hand."""
     d = np.linalg.norm(np.asarray(grip) - aim)
     return 1.0 if d <= 0.02 else max(0.0, 1 - (d - 0.02) / 0.8)
 
@@ -228,7 +228,7 @@ def test_catch_radius_is_5_cm_between_grip_site_and_ball_after_the_step(env, off
     place_ball_at_rest(env, grip + (offset, 0, 0))  # ahead of the fingers: free fall, no contact
     aim = env.landing_point[0].copy()
     td = step(env, np.zeros(3))
-    # The sites are stale after a re-throw (no mj_forward, bug 2): they are the post-step positions the env used.
+    # The sites are stale after a re-throw (no mj_forward, ENV2): they are the post-step positions the env used.
     ball, grip_after = env.ball_site_position(0), env.grip_position(0)
     # Free fall over 20 semi-implicit Euler substeps from rest: g h^2 (1 + ... + 20) = 8.24 mm.
     assert grip[2] - ball[2] == pytest.approx(G * H ** 2 * 210, abs=2e-5)

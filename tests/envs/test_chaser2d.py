@@ -1,4 +1,4 @@
-"""Chaser2d physics, reset distributions and reward against spec/envs.md §2 (paper §4.2), computed by hand."""
+"""Chaser2d physics, reset distributions and reward as the authors' code has them (paper §4.2), by hand."""
 
 import math
 
@@ -51,7 +51,7 @@ def test_fingertip_and_ball_positions_follow_the_joints(make, arm2d):
 
 # ---------------------------------------------------------------------------------------------- reset
 def test_reset_draws_follow_the_spec(make):
-    """Spec §2.2: disk of radius 0.2, heading U[0, 2pi), speed exactly v, arm noise U(+-0.1), U(+-0.005)."""
+    """The code's reset: disk of radius 0.2, heading U[0, 2pi), speed exactly v, arm noise U(+-0.1), U(+-0.005)."""
     env = make(TASK, num_envs=200, seed=0)
     qpos, qvel = reset_draws(env, resets=2)  # 400 draws
     ball, velocity = qpos[:, 2:4], qvel[:, 2:4]
@@ -82,7 +82,7 @@ REFLECTION_CASES = [(axis, sign, off, off > 0) for axis in (0, 1) for sign in (1
 
 
 def test_reflection_flips_the_velocity_sign_past_0_205(make, arm2d):
-    """Spec §2.3 step 5: |q| > 0.205 after the step negates that velocity; the position is not mirrored."""
+    """The code's step: |q| > 0.205 after the step negates that velocity; the position is not mirrored."""
     env = make(TASK, num_envs=len(REFLECTION_CASES) + 1, seed=0)
     td = env.reset()
     probe = arm2d.Probe(env)
@@ -128,7 +128,7 @@ def test_bonus_radius_is_the_planar_equivalent_of_0_02(make, arm2d):
 
 
 def test_reward_is_shaping_minus_raw_control_cost_plus_bonus(make, arm2d):
-    """Pre-step distance (spec bug 1), -0.1 * sum(a^2) of the raw action (bug 6); MuJoCo clamps the torque."""
+    """Pre-step distance (docs/fidelity.md ENV1), -0.1 * sum(a^2) of the raw action (ENV6); MuJoCo clamps the torque."""
     cases = [  # (arm, planar offset, action)
         ((0.4, -0.9), 0.1, (0.3, -0.7)),
         ((2.0, 1.2), 0.25, (1.5, 0.0)),     # outside [-1, 1]: penalised unclipped
@@ -212,7 +212,7 @@ def test_every_reward_of_the_rollout_matches_the_formula(scripted_rollout, arm2d
 
 
 def test_ball_never_escapes_the_arena(scripted_rollout):
-    # The flip is checked once per step, so the ball overshoots 0.205 by at most v * dt = 2 cm (bug 10).
+    # The flip is checked once per step, so the ball overshoots 0.205 by at most v * dt = 2 cm (docs/fidelity.md ENV9).
     assert np.abs(scripted_rollout["ball"]).max() <= 0.205 + 0.02
     assert np.abs(scripted_rollout["ball"]).max() > 0.205  # it did reach the walls
 
@@ -237,7 +237,7 @@ def test_truncation_250_steps_after_each_instances_own_reset(make):
 
 
 def test_no_movement_zero_torque_random_pose_whatever_the_action(make, arm2d):
-    """Spec §8: zero torque every step, arm angles U(+-3.14), arm velocities 0; the ball moves as usual."""
+    """The code's no_movement: zero torque every step, arm angles U(+-3.14), arm velocities 0; the ball moves."""
     many = make(TASK, num_envs=200, seed=2, no_movement=True)
     many.reset()
     probe = arm2d.Probe(many)
@@ -271,7 +271,7 @@ def test_no_movement_zero_torque_random_pose_whatever_the_action(make, arm2d):
 
 
 def test_state_vector_layout(make, arm2d):
-    """Spec §2.4: [cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y]; no ball in it."""
+    """The code's vector: [cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y]; no ball in it."""
     env = make(TASK, num_envs=1, seed=0)
     td = env.reset()
     probe = arm2d.Probe(env)

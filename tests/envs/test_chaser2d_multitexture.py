@@ -1,4 +1,4 @@
-"""Chaser2d with Multi-Texture: seeded background draws and what the frames show (spec/envs.md §3, bugs 7-8)."""
+"""Chaser2d with Multi-Texture: seeded background draws and what the frames show (docs/fidelity.md ENV7, ENV8)."""
 
 import numpy as np
 import pytest
@@ -8,14 +8,14 @@ from scipy import stats
 from flowrl import keys
 
 TASK = "chaser2d_multitexture"
-PAIRS = np.array([  # (rgb1, rgb2) of background k: 255 * the authors' float colours, truncated (spec §3)
+PAIRS = np.array([  # (rgb1, rgb2) of background k: 255 * the authors' float colours, truncated
     [(124, 155, 195), (72, 64, 83)],
     [(132, 75, 47), (36, 42, 245)],
     [(20, 188, 112), (244, 48, 6)],
     [(40, 224, 69), (52, 178, 198)],
 ], dtype=float)
 EXPECTED_MEANS = PAIRS.mean(axis=1)
-"""A one-texel checkerboard averages to the mean of its two colours; spec §3 measured about
+"""A one-texel checkerboard averages to the mean of its two colours; rendered, that is about
 (98, 110, 139), (84, 59, 146), (132, 118, 59), (46, 201, 134) in MuJoCo 4.0.1."""
 MEAN_TOLERANCE = 8.0
 """Per channel. The patch below spans about 14 checker cells per side, so an unbalanced row or column of
@@ -45,7 +45,7 @@ def clear_view(env, arm2d, td, i_all):
 
 
 def test_background_draws_are_seeded_uniform_and_cover_all_four(make):
-    """Spec bug 7 fix: k comes from the env's seeded generator, one draw per reset."""
+    """docs/fidelity.md ENV7 fix: k comes from the env's seeded generator, one draw per reset."""
     sequences = []
     for seed in (11, 11, 12):
         env = make(TASK, num_envs=8, seed=seed, render_size=16)
@@ -132,7 +132,7 @@ def test_background_every_f_steps(make, arm2d):
 
 def test_background_every_first_episode_background_is_drawn_too(make):
     """The authors' construction-time step(0) already re-paints (n_total_steps = 0 is a multiple of F,
-    spec §2.3 step 2), so even the first frames show a randomly drawn pair, not a fixed one."""
+    in the code's step), so even the first frames show a randomly drawn pair, not a fixed one."""
     env = make(TASK, num_envs=16, seed=0, background_every=5, render_size=16)
     env.reset()
     assert len(set(env.background.tolist())) > 1
@@ -156,7 +156,7 @@ def test_same_physics_and_reward_as_chaser2d(make, arm2d):
 
 
 def test_target_material_renders_a_deeper_red(make, arm2d):
-    """Bug 8: the target material makes the ball about (198, 26, 26) instead of (151, 61, 61) (spec §3)."""
+    """docs/fidelity.md ENV8: the target material makes the ball about (198, 26, 26) instead of (151, 61, 61)."""
     ratios = []
     for task in ("chaser2d", TASK):
         env = make(task, num_envs=1, seed=0)

@@ -36,7 +36,7 @@ def drop_ball_at(env, planar_offset):
 
 
 def planar_shaping(grip, ball):
-    """Linear tolerance of the planar distance, bounds (0, 0.02), margin 0.5 (spec §6.5), by hand."""
+    """Linear tolerance of the planar distance, bounds (0, 0.02), margin 0.5, by hand."""
     d = np.linalg.norm(np.asarray(grip[:2], float) - np.asarray(ball[:2], float))
     return 1.0 if d <= 0.02 else max(0.0, 1 - (d - 0.02) / 0.5)
 
@@ -51,7 +51,7 @@ def test_reset_draws_follow_the_spec_order_and_keep_the_setup_fall_speed():
         dy = radius * np.sin(heading) + rng.uniform(-0.11, 0.11)
         np.testing.assert_allclose(td[keys.OBJECT_POSITION][i].numpy(), [1.48 + dx, 0.75 + dy, 1.5], atol=1e-6)
         speed = radius / 0.11
-        # z: 150 Euler substeps of free fall during the setup, never overwritten (bug 4): -g h 150.
+        # z: 150 Euler substeps of free fall during the setup, never overwritten (docs/fidelity.md ENV4): -g h 150.
         np.testing.assert_allclose(td[keys.OBJECT_VELOCITY][i].numpy(),
                                    [-speed * np.cos(heading), -speed * np.sin(heading), -G * H * 150], atol=1e-6)
     env.close()

@@ -1,6 +1,6 @@
 """Hopper, Swimmer and Walker from pixels: models, rewards, terminations, camera, frame gap, TorchRL plumbing.
 
-Expectations come from spec/envs.md §7 (global-coordinate geometry, gym's rewards and health tests, reset
+Expectations come from the authors' scenes and gym v2 (global-coordinate geometry, gym's rewards and health tests, reset
 noise), from gymnasium's own copies of gym's v2 models (an independent conversion to local coordinates),
 and from physics read before/after a step; never from the env's own constants.
 """
@@ -25,7 +25,7 @@ from flowrl.envs.walker import WalkerEnv
 ENVS = {"hopper": HopperEnv, "swimmer": SwimmerEnv, "walker": WalkerEnv}
 NAMES = sorted(ENVS)
 SPEC = {
-    # dt = timestep x frame_skip 4; reward = dx/dt + alive - ctrl * sum(a^2); U(+-noise) reset (spec §7.2-§7.4).
+    # dt = timestep x frame_skip 4; reward = dx/dt + alive - ctrl * sum(a^2); U(+-noise) reset.
     "hopper": dict(dt=0.008, alive=1.0, ctrl=1e-3, gear=200.0, nu=3, vector=11, noise=0.005, paper_gap=1,
                    gymnasium_xml="hopper.xml"),
     "walker": dict(dt=0.008, alive=1.0, ctrl=1e-3, gear=100.0, nu=6, vector=17, noise=0.005, paper_gap=4,
@@ -95,7 +95,7 @@ def capsule_ends(model, data, geom: str) -> set:
 
 
 # ---------------------------------------------------------------------------------------------- models
-LEG = {  # spec §7.2/§7.3, global coordinates at qpos0: joint anchor z, capsule ends, radius, friction
+LEG = {  # the authors' XMLs in global coordinates at qpos0: joint anchor z, capsule ends, radius, friction
     "thigh": (1.05, {(0, 0, 1.05), (0, 0, 0.6)}, 0.05, 0.9),
     "leg": (0.6, {(0, 0, 0.6), (0, 0, 0.1)}, 0.04, 0.9),
 }
@@ -132,13 +132,13 @@ def test_local_model_compiles_to_the_spec_global_coordinates(name):
 
 
 def test_scene_style_is_the_deepmind_control_suite():
-    """Headlight (0.4, 0.8, 0.1), znear 0.01 (Hopper 0.02), shadowsize 2048, `grid` floor (spec §7.1)."""
+    """Headlight (0.4, 0.8, 0.1), znear 0.01 (Hopper 0.02), shadowsize 2048, `grid` floor."""
     for cls, znear in ((HopperEnv, 0.02), (WalkerEnv, 0.01), (SwimmerEnv, 0.01)):
         m = mujoco.MjModel.from_xml_path(str(cls._xml_path()))
         assert np.allclose(m.vis.headlight.ambient, 0.4) and np.allclose(m.vis.headlight.diffuse, 0.8)
         assert np.allclose(m.vis.headlight.specular, 0.1) and m.vis.quality.shadowsize == 2048
         assert m.vis.map.znear == pytest.approx(znear)
-        assert sum(m.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX) == 1  # spec §9 item 9: one sky only
+        assert sum(m.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX) == 1  # docs/fidelity.md ENV18: one sky only
     for cls in (HopperEnv, WalkerEnv):
         m = mujoco.MjModel.from_xml_path(str(cls._xml_path()))
         assert m.geom("ground").matid == m.material("grid").id
@@ -189,7 +189,7 @@ def test_reward_is_forward_velocity_plus_alive_minus_raw_control_cost(shared, na
 
 
 # ---------------------------------------------------------------------------------------------- termination
-HOPPER_STATES = [  # (qpos index or qvel index, value, healthy), from gym Hopper-v2's done test (spec §7.2)
+HOPPER_STATES = [  # (qpos index or qvel index, value, healthy), from gym Hopper-v2's done test
     ("qpos", 1, 0.71, True), ("qpos", 1, 0.69, False),
     ("qpos", 2, 0.19, True), ("qpos", 2, -0.21, False),
     ("qvel", 3, 99.0, True), ("qvel", 3, -101.0, False), ("qpos", 4, np.nan, False),
@@ -254,7 +254,7 @@ def test_hopper_floor_has_friction_by_default_and_the_authors_frictionless_floor
     fixed, original = (make("hopper", seed=0, render_size=8, frictionless_floor=flag) for flag in (False, True))
     assert fixed.model.geom("ground").condim == 3 and original.model.geom("ground").condim == 1
     assert abs(hopper_com_displacement(fixed)) > 0.1  # ~3 m
-    assert abs(hopper_com_displacement(original)) < 0.01  # spec §7.2 measured 3 mm in 6 s
+    assert abs(hopper_com_displacement(original)) < 0.01  # 3 mm in 6 s: no grip to push with
     assert make("hopper", seed=0).model.geom("ground").condim == 3  # the flag does not leak into other envs
 
 
@@ -301,7 +301,7 @@ def test_tracking_camera_keeps_the_hopping_torso_near_the_centre_column(shared):
 # ---------------------------------------------------------------------------------------------- observations
 @pytest.mark.parametrize("name", NAMES)
 def test_frame_gap_defaults_to_the_released_code_and_paper_is_selectable(shared, make, name):
-    assert make(name, seed=0).frame_gap == 3  # history of 4 frames (spec/agent.md §0)
+    assert make(name, seed=0).frame_gap == 3  # history of 4 frames
     assert make(name, seed=0, frame_gap="paper").frame_gap == SPEC[name]["paper_gap"]
     assert make(name, seed=0, frame_gap=2).frame_gap == 2
     with pytest.raises(ValueError, match="frame_gap must be a positive integer, None or 'paper', got 'papers'"):

@@ -12,7 +12,7 @@ from flowrl.envs import TASKS, make_env
 
 ALL_TASKS = sorted(TASKS)
 NEVER_TERMINATE = {"chaser2d", "catcher2d", "chaser2d_multitexture", "catcher3d", "swimmer"}
-"""Tasks whose episodes only end at the time limit (spec/envs.md)."""
+"""Tasks whose episodes only end at the time limit."""
 
 
 def scripted_actions(env, steps: int, seed: int) -> torch.Tensor:

@@ -1,6 +1,6 @@
 """What the 2D tasks' frames show: objects where the camera model projects them, and the frame history.
 
-The expected image positions come from a pinhole model of camera ``fixed`` written from spec/envs.md §2.1
+The expected image positions come from a pinhole model of camera ``fixed`` written from the authors' XML
 (conftest.pinhole_projection), never from MuJoCo's own projection.
 """
 
@@ -104,7 +104,7 @@ def test_moving_ball_is_drawn_at_each_steps_position(make, arm2d, renderer):
 
 @pytest.mark.parametrize("gap", [1, 3])
 def test_previous_pixels_lag_by_the_frame_gap_within_each_episode(make, gap):
-    """pixels_prev at step k is pixels at step max(k - gap, 0) of the same episode (spec §2.4 last_image)."""
+    """pixels_prev at step k is pixels at step max(k - gap, 0) of the same episode."""
     env = make("chaser2d", num_envs=2, seed=0, frame_gap=gap, prev_pixels=True)
     td = env.reset()
     pixels, previous = [td[keys.PIXELS].clone()], [td[keys.PIXELS_PREV].clone()]

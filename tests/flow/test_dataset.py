@@ -141,7 +141,7 @@ def test_max_flow_drops_the_pairs_across_a_teleport(tmp_path, fast):
 
 @pytest.mark.parametrize("task", ["catcher3d", "keepup3d"])
 def test_3d_datasets_hold_the_arm_still_under_random_actions(task):
-    """The authors' 3D flow sets were made with the static arm (spec/agent.md §3.1): only the ball moves."""
+    """The authors' 3D flow sets were made with the static arm: only the ball moves."""
     from flowrl import keys
     from flowrl.envs import make_env
 

@@ -19,7 +19,7 @@ from flowrl.envs._render import RENDER_QUALITY, CameraRenderer
 from flowrl.flow.camera import PinholeCamera
 from flowrl.flow.ground_truth import GroundTruthFlow, Poses, backward_flow, ground_truth_flow
 
-TOLERANCE_PX = 0.02  # the issue asks for 0.1 px; the renderer's depth is good to ~1e-4 px here
+TOLERANCE_PX = 0.02  # 0.1 px would be enough; the renderer's depth is good to ~1e-4 px here
 CHASER_CAMERA = (np.array([0.0, 0.0, 0.6]), np.eye(3), 45.0)  # chaser2d.xml: straight down from 0.6 m, default fovy
 BALL_RADIUS, BALL_HEIGHT = 0.009, 0.02
 

@@ -1,4 +1,4 @@
-"""TinyFlowNet loss (spec §3.2) and flow metrics, against hand-computed values and the spec's formula."""
+"""TinyFlowNet loss and flow metrics, against hand-computed values and the authors' formula."""
 
 import math
 

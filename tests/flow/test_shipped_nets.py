@@ -34,6 +34,6 @@ def test_shipped_net_beats_zero_flow_on_unseen_episodes(task):
     m = flow_metrics(pred, target[keep])
     assert m["moving_fraction"] > 0
     # 2D: the README's 0.3x target on the held-out split, with slack for 80 fresh pairs; 3D and locomotion
-    # (short CPU training, no target in the issue): at least 10% better than predicting no motion
+    # (short CPU training, no target to meet): at least 10% better than predicting no motion
     bound = 0.4 if task in TWO_D else 0.9
     assert m["epe_moving"] <= bound * m["epe_zero_moving"], m

@@ -1,4 +1,4 @@
-"""The PPO agent of spec/agent.md §1 built by make_actor_critic: sizes, init, inputs, distribution, variants."""
+"""The authors' PPO agent built by make_actor_critic: sizes, init, inputs, distribution, variants."""
 
 import math
 
@@ -63,7 +63,7 @@ def _batch(env, seed=0):
     return td
 
 
-# ---- parameter counts, by hand (spec/agent.md §1.2-§1.4; TinyFlowNet 520,376 from spec §2) ----
+# ---- parameter counts, by hand (TinyFlowNet 520,376 from its layer list) ----
 def _conv(cin, cout, k):
     return cin * cout * k * k + cout
 
@@ -193,7 +193,7 @@ def test_log_prob_is_the_summed_unsquashed_gaussian_and_deterministic_is_the_mea
     torch.manual_seed(0)
     out = agent.actor(td.clone())
     a, mu, sigma = out[keys.ACTION], out[keys.LOC], out[keys.SCALE]
-    # spec/agent.md §1.3: neglogp = ½Σ((a-μ)/σ)² + ½·log(2π)·d + Σ log σ
+    # the code's neglogp = ½Σ((a-μ)/σ)² + ½·log(2π)·d + Σ log σ
     neglogp = 0.5 * (((a - mu) / sigma) ** 2).sum(-1) + 0.5 * math.log(2 * math.pi) * 2 + sigma.log().sum(-1)
     torch.testing.assert_close(out[keys.ACTION_LOG_PROB], -neglogp)
     assert not torch.equal(a, mu)
@@ -203,7 +203,7 @@ def test_log_prob_is_the_summed_unsquashed_gaussian_and_deterministic_is_the_mea
 
 
 def test_collected_actions_are_raw_samples_outside_the_action_bounds(env):
-    """No clipping or projection on the agent side (spec/agent.md §4.4): a mean of 5 stays far outside [-1, 1]."""
+    """No clipping or projection on the agent side: a mean of 5 stays far outside [-1, 1]."""
     agent = make_actor_critic(env.observation_spec, env.action_spec, generator=_gen())
     mean_head = [m for m in agent.actor.modules() if isinstance(m, nn.Linear) and m.out_features == 2][0]
     with torch.no_grad():
@@ -220,7 +220,7 @@ def test_collected_actions_are_raw_samples_outside_the_action_bounds(env):
 
 
 def test_image_scaling_per_key(obs_spec, env):
-    """uint8 pixels are divided by 255 inside the net; float inputs come pre-scaled (spec/agent.md §1.1)."""
+    """uint8 pixels are divided by 255 inside the net; float inputs come pre-scaled."""
     spec = obs_spec.clone()
     spec["pixels_float"] = Unbounded(shape=(2, 3, 84, 84))
     td = _batch(env)

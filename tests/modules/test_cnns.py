@@ -1,4 +1,4 @@
-"""Perception CNNs (spec/agent.md §1.2, §1.4) and the orthogonal init (§1.1): sizes, counts, wiring, init law."""
+"""Perception CNNs and the orthogonal init: sizes, counts, wiring, init law."""
 
 import math
 
@@ -65,7 +65,7 @@ def test_residual_cnn_parameter_count(variant, c0, c, approx):
 
 
 def test_residual_cnn_matches_a_reference_forward():
-    """The layer list of spec/agent.md §1.4 written out with F.conv2d on the module's own weights."""
+    """The authors' layer list written out with F.conv2d on the module's own weights."""
     torch.manual_seed(0)
     cnn = ResidualCNN(4, generator=_gen(1))
     for m in cnn.modules():  # non-zero biases so that bias handling is checked too
@@ -127,7 +127,7 @@ def test_orthogonal_init_errors():
 
 
 def _tf_ortho_init(shape, gain, rng, random_signs):
-    """The authors' a2c ``ortho_init`` (spec/agent.md §1.1) for ``shape = (n, kh, kw, Cin, Cout)``: n TF kernels.
+    """The authors' a2c ``ortho_init`` for ``shape = (n, kh, kw, Cin, Cout)``: n TF kernels.
 
     Each kernel is drawn as a Gaussian (kh·kw·Cin, Cout) matrix and the SVD factor of that shape is kept. With
     ``random_signs`` each singular vector gets an independent random sign, which removes LAPACK's deterministic

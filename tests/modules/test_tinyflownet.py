@@ -1,4 +1,4 @@
-"""TinyFlowNet: the architecture of spec/agent.md §2, TF padding semantics, init, input helper, checkpoints."""
+"""TinyFlowNet: the authors' architecture (docs/fidelity.md TFN1), TF padding, init, input helper, checkpoints."""
 
 import math
 
@@ -10,7 +10,7 @@ import torch.nn.functional as F
 from flowrl.modules import TinyFlowNet, flow_net_input, load_tinyflownet, save_tinyflownet
 
 
-# (in, out, kernel) of every layer as spec/agent.md §2 lists them; "out" is the flow channel count.
+# (in, out, kernel) of every layer as the authors' graph has them; "out" is the flow channel count.
 def _layer_table(in_channels, variant):
     out = in_channels // 3
     last_in = 16 + 64 + (out if variant == "code" else 0)
@@ -130,7 +130,7 @@ def test_upflow_is_nearest_upsampled_and_feeds_the_last_layer_only_in_code_varia
 
 def test_glorot_uniform_init_and_zero_bias():
     net = TinyFlowNet(6, generator=_gen(13))
-    # conv_1's limit is quoted in spec §2 from the TF graph.
+    # conv_1's limit as the TF graph has it.
     assert math.sqrt(6 / (9 * 6 + 9 * 64)) == pytest.approx(0.0976, abs=5e-5)
     for name, (cin, cout, k) in zip(
         ["conv_1", "conv_2", "conv_3", "conv_4", "conv_5", "upconv_6", "flow05", "upconv_8", "flow"],

@@ -1,6 +1,6 @@
 """Importable helpers for the transform tests: a hand-computable flow net and env-driving functions.
 
-Expectations in these tests come from the spec (spec/agent.md §1.4, §4.3), from hand-built tensors, or from an
+Expectations in these tests come from the authors' code, from hand-built tensors, or from an
 independent implementation: the env's own ``pixels_prev`` history (``prev_pixels=True``) is a second, separate
 implementation of "the frame frame_gap steps back, clamped to the episode's first frame".
 """

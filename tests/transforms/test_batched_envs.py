@@ -1,4 +1,4 @@
-"""Every transform family in SerialEnv and ParallelEnv, per worker and on the outer env (guides/torchrl.md §6 2-5).
+"""Every transform family in SerialEnv and ParallelEnv, per worker and on the outer env.
 
 One chain holds every stateful transform and the ones built on them (history inputs, flow and its derivatives,
 state appenders, both normalisers), so each placement is checked once for all: ParallelEnv start-up is the slow

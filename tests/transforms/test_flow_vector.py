@@ -39,7 +39,7 @@ def test_transform_no_env_by_hand(batch):
 
 
 def test_comes_after_state_normalisation(envs):
-    """In the right order the flow summary is appended raw after the normalised state (spec/agent.md §1.4)."""
+    """In the right order the flow summary is appended raw after the normalised state."""
     chain = Compose(FlowTransform(DiffFlow(), precision="float32"), StateNormTransform(), FlowVectorTransform())
     env = TransformedEnv(envs(num_envs=2), chain)
     assert env.observation_spec[keys.STATE].shape == (2, 10)

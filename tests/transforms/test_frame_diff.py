@@ -1,4 +1,4 @@
-"""FrameDiffTransform through TorchRL's transform checklist (guides/torchrl.md §6); also covers the shared history.
+"""FrameDiffTransform through TorchRL's checks for a transform; also covers the shared history.
 
 The history semantics (frame_gap steps back, clamped to the episode's first frame, partial resets, stored
 trajectories) live in the base class shared with FrameStackTransform and FlowTransform, so they are tested here

@@ -105,7 +105,7 @@ def test_running_moments_update_matches_baselines_and_merges_exactly():
     mean, var, count = torch.zeros(4, **f64), torch.ones(4, **f64), torch.tensor(1e-4, **f64)
     for b in batches:
         mean, var, count = F.running_moments_update(mean, var, count, torch.from_numpy(b).float())
-    # The reference sees the same float32 values, upcast: the authors' vectors were float64 (spec/agent.md §0).
+    # The reference sees the same float32 values, upcast: the authors' vectors were float64.
     seen = [b.astype(np.float32).astype(np.float64) for b in batches]
     ref_mean, ref_var, ref_count = _baselines_running_mean_std(seen, (4,))
     np.testing.assert_allclose(mean.numpy(), ref_mean, rtol=1e-12)

@@ -1,4 +1,4 @@
-<!-- The DeepMind Control Suite's blue checker floor material `grid` (spec/envs.md §7.1). texuniform with
+<!-- The DeepMind Control Suite's blue checker floor material `grid`. texuniform with
      texrepeat 1 maps one 300x300 texture (2x2 checker squares, edge-marked) onto each metre of the plane. -->
 <mujoco>
   <asset>

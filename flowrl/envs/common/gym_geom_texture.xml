@@ -1,4 +1,4 @@
-<!-- gym's body texture for the locomotion robots (spec/envs.md §7.2): a flat sandy cube map with 1% white
+<!-- gym's body texture for the locomotion robots: a flat sandy cube map with 1% white
      random marks; the material `geom` multiplies it by each geom's rgba. -->
 <mujoco>
   <asset>
