@@ -20,8 +20,8 @@ entries, (i, j) comparing V_i with R_j::
     vf = ½·mean over all (i, j) of max((V_i - R_j)², (V_old,j + clip(V_i - V_old,j, ±0.2) - R_j)²)
 
 Without clipping its gradient pulls every V_i towards the minibatch's mean return, so the critic can hardly depend
-on the state; the paper's LSTM curves were trained with it. Its feed-forward agents (value of shape [N]) and the
-policy loss were unaffected. ``"per_sample"`` (the default) is the loss written above.
+on the state; the paper's LSTM curves were trained with it (docs/fidelity.md PPO6). Its feed-forward agents (value
+of shape [N]) and the policy loss were unaffected. ``"per_sample"`` (the default) is the loss written above.
 """
 
 from __future__ import annotations
