@@ -7,6 +7,7 @@ and the authors' code, docs/fidelity.md. This test scans every text file of the 
 that were used.
 """
 
+import os
 import re
 from pathlib import Path
 
@@ -34,13 +35,10 @@ PATTERN = re.compile("|".join(f"(?:{p})" for p in CITATIONS.values()))
 
 def repository_text_files() -> list[Path]:
     files = []
-    for path in ROOT.rglob("*"):
-        parts = path.relative_to(ROOT).parts
-        if any(part in SKIPPED_DIRS or part.endswith(".egg-info") for part in parts[:-1]):
-            continue
-        if path.is_file() and path.suffix in TEXT_SUFFIXES and path != Path(__file__).resolve():
-            files.append(path)
-    return sorted(files)
+    for folder, dirs, names in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in SKIPPED_DIRS and not d.endswith(".egg-info")]  # prune, do not descend
+        files += [Path(folder) / name for name in names if Path(name).suffix in TEXT_SUFFIXES]
+    return sorted(path for path in files if path != Path(__file__).resolve())
 
 
 def citations_in(text: str) -> list[tuple[int, str]]:
