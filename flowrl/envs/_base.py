@@ -17,6 +17,7 @@ from torchrl.envs import EnvBase
 from flowrl import keys
 from flowrl.envs import _render
 from flowrl.envs._raster2d import Raster2dRenderer
+from flowrl.envs._raster2d_flow import RasterFlow
 from flowrl.envs._render import CameraRenderer
 from flowrl.flow.ground_truth import GroundTruthFlow
 
@@ -129,9 +130,19 @@ class FlowMujocoEnv(EnvBase):
         # history[:, 0] is the frame frame_gap steps back, history[:, -1] the current one.
         self._history = np.zeros((num_envs, frame_gap + 1, *self._frames.shape[1:]), np.uint8) if prev_pixels else None
         self._make_specs(high_res, prev_pixels)
-        self._flow = None
-        if gt_flow:
+        self._flow, self._flow_renderer = None, None
+        self.gt_flow_source = None
+        """Who computes ``flow_gt``: ``"raster"`` (analytic, :class:`RasterFlow`), ``"mujoco"`` or None (no gt_flow)."""
+        if gt_flow and self.RASTER and renderer != "mujoco":
+            geometry = self._renderer
+            if not use_raster:  # e.g. render_quality="paper": MuJoCo draws the RGB, the raster only the geometry
+                geometry = Raster2dRenderer(self.model, render_size, _render.render_quality("fast"))
+                self._flow_renderer = geometry
+            self._flow, self.gt_flow_source = RasterFlow(geometry, self.CAMERAS, frame_gap, num_envs), "raster"
+        elif gt_flow:
             self._flow = GroundTruthFlow(self.model, self.CAMERAS, render_size, frame_gap, num_envs, self._renderer)
+            self.gt_flow_source = "mujoco"
+        if gt_flow:
             self.observation_spec[keys.FLOW_GT] = Unbounded(shape=self._flow.flow.shape, device=self.device)
         self._set_seed(seed)
 
@@ -300,6 +311,8 @@ class FlowMujocoEnv(EnvBase):
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         self._renderer.close()
+        if self._flow_renderer is not None:
+            self._flow_renderer.close()
         if self._high_res_renderer is not None:
             self._high_res_renderer.close()
         super().close(raise_if_closed=raise_if_closed)

@@ -244,6 +244,7 @@ class Raster2dRenderer:
         self._white = bool((self._material.faces == 1.0).all())
         self._never_clamps_all = bool(self._never_clamps.all())
         self._batches: dict[int, _Batch] = {}
+        self._last_seen: dict[str, tuple] = {}   # camera -> (centres, rotations, _Visible) of its last render_batch
 
     # ------------------------------------------------------------------ CameraRenderer interface
     def render(self, data: mujoco.MjData, camera: str, out: np.ndarray, background: Hashable = 0) -> None:
@@ -274,9 +275,11 @@ class Raster2dRenderer:
         else:
             np.take(static_rgb, which, axis=0, out=image, mode="clip")  # keys are valid: no bounds check
         if len(self._geoms) and n:
-            drawn = self._draw_moving(datas, cam, statics.depth, which)
-            if drawn is not None:
-                flat, rgb = drawn                      # flat pixel ids (instance * s * s + pixel), colours [3, M]
+            centre, rot = self.moving_poses(datas)
+            seen = self._visible(datas, cam, statics.depth, which, centre, rot)
+            self._last_seen[camera] = (centre, rot, seen)   # what visible_surface reads back for gt_flow
+            if seen is not None:
+                flat, rgb = seen.flat, self._shade(seen)   # flat pixel ids (instance * s * s + pixel), colours [3, M]
                 if channels_first:   # channel c of pixel q of instance b sits at (3 b + c) s s + q
                     flat = flat + (2 * s * s) * (flat // (s * s))
                     image.reshape(-1)[flat + (s * s) * _CHANNELS[:, None]] = rgb
@@ -284,6 +287,49 @@ class Raster2dRenderer:
                     image.reshape(-1, 3)[flat] = rgb.T
         if image is not out:
             out[...] = image
+
+    def moving_poses(self, datas: Sequence[mujoco.MjData]) -> tuple[np.ndarray, np.ndarray]:
+        """World poses of the moving geoms as drawn now (``geom_xpos``, ``geom_xmat``, no mj_forward), instance after
+        instance: centres ``[B * P, 3]`` and rotations ``[B * P, 3, 3]`` (columns: the geom's axes)."""
+        centre = np.concatenate([d.geom_xpos[self._geom_index] for d in datas])                 # [R, 3]
+        rot = np.concatenate([d.geom_xmat[self._geom_index] for d in datas]).reshape(-1, 3, 3)  # [R, 3, 3]
+        return centre, rot
+
+    def visible_surface(self, datas: Sequence[mujoco.MjData], camera: str,
+                        poses: tuple[np.ndarray, np.ndarray] | None = None) -> "VisibleSurface":
+        """The fragments of the moving geoms that ``camera``'s image of ``datas`` shows, and their surface points.
+
+        These are the fragments :meth:`render_batch` draws (same ray tests, same depth test against the static
+        scene): where the last ``render_batch`` of this camera drew these very poses, its fragments are reused,
+        else they are found again (without shading). The static scenes' depth does not depend on the background
+        (``paint_background`` edits textures only), so the first one drawn serves. ``poses``: what
+        :meth:`moving_poses` returns for ``datas``, where the caller has it already.
+        """
+        cam = self._camera(camera)
+        if poses is None:
+            poses = self.moving_poses(datas) if len(datas) else (np.zeros((0, 3)), np.zeros((0, 3, 3)))
+        centre, rot = poses
+        last = self._last_seen.get(camera)
+        if last is not None and last[0].shape == centre.shape and np.array_equal(last[0], centre) \
+                and np.array_equal(last[1], rot):
+            seen = last[2]
+        elif len(self._geoms) and len(datas):
+            statics = self._static_tables.get(camera) or self._statics(camera, [0])
+            seen = self._visible(datas, cam, statics.depth, np.zeros(len(datas), np.int64), centre, rot)
+        else:
+            seen = None
+        if seen is None:
+            return VisibleSurface(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((3, 0)))
+        return VisibleSurface(seen.flat, seen.prim, seen.origin + seen.t * seen.ray)
+
+    @property
+    def moving_geoms(self) -> np.ndarray:
+        """Ids of the moving geoms the raster draws, in :meth:`moving_poses` order."""
+        return self._geoms
+
+    def camera(self, name: str) -> "_Camera":
+        """The world-fixed pinhole model of camera ``name`` the raster draws with (``ValueError`` if it can move)."""
+        return self._camera(name)
 
     def render_segmentation_depth(self, data: mujoco.MjData, camera: str, ids_out: np.ndarray,
                                   depth_out: np.ndarray) -> None:
@@ -371,12 +417,20 @@ class Raster2dRenderer:
         return self._batches[n]
 
     # ------------------------------------------------------------------ moving geoms
-    def _draw_moving(self, datas, cam: _Camera, static_depth: np.ndarray, which: np.ndarray):
-        """The pixels where a moving primitive of an instance is in front of its static scene, and their colours.
+    def _shade(self, seen: "_Visible") -> np.ndarray:
+        """The 8-bit colours ``[3, M]`` of the visible fragments ``seen``."""
+        rgb = self._gouraud(seen.ids, seen.weights, seen.prim, seen.origin, -seen.forward)
+        texel = self._texel(seen.ids, seen.weights, seen.prim)
+        return _to_unorm8(rgb if texel is None else rgb * texel)
 
-        ``static_depth`` holds the static scenes' depth (flat, scene after scene), ``which`` each instance's scene.
-        Returns the flat pixel ids (``instance * size * size + pixel``) ``[M]`` and their 8-bit colours ``[3, M]``,
-        or ``None`` where no moving geom is in sight; where ids repeat (equal depths), the last one is drawn.
+    def _visible(self, datas, cam: _Camera, static_depth: np.ndarray, which: np.ndarray, centre: np.ndarray,
+                 rot: np.ndarray) -> "_Visible | None":
+        """The fragments where a moving primitive of an instance is in front of its static scene.
+
+        ``static_depth`` holds the static scenes' depth (flat, scene after scene), ``which`` each instance's scene;
+        ``centre`` ``[R, 3]`` and ``rot`` ``[R, 3, 3]`` are the primitives' world poses, instance after instance
+        (:meth:`_moving_poses`). Returns ``None`` where no moving geom is in sight; where flat pixel ids repeat
+        (equal depths), the last fragment is the one drawn.
 
         One row per (instance, primitive). Rays are handled in each primitive's frame: there the mesh is a
         constant table, and the ray of pixel (r, c) is ``x[c] * frame[:, 0] + y[r] * frame[:, 1] + frame[:, 2]``.
@@ -389,8 +443,6 @@ class Raster2dRenderer:
         """
         n, s = len(datas), self.size
         batch = self._batch(n)
-        centre = np.concatenate([d.geom_xpos[self._geom_index] for d in datas])                 # [R, 3]
-        rot = np.concatenate([d.geom_xmat[self._geom_index] for d in datas]).reshape(-1, 3, 3)  # [R, 3, 3]
         offset = cam.pos - centre                      # camera relative to the primitive, world axes
         rows = _Rows(origin=np.einsum("ri,rij->rj", offset, rot),                # camera in the primitive's frame
                      frame=np.swapaxes(rot, 1, 2) @ cam.basis.T,                 # camera axes in its frame
@@ -428,10 +480,10 @@ class Raster2dRenderer:
         depth[flat] = static_depth.take(which.take(instance) * (s * s) + pixel)
         np.minimum.at(depth, flat, t)
         pick = np.flatnonzero(t == depth.take(flat))
-        p, ids, weights, flat = p.take(pick), ids.take(pick, axis=1), weights.take(pick, axis=1), flat.take(pick)
-        rgb = self._gouraud(ids, weights, p, origin.take(pick, axis=1), -axes[2].take(pick, axis=1))
-        texel = self._texel(ids, weights, p)
-        return flat, _to_unorm8(rgb if texel is None else rgb * texel)
+        seen = _Visible(flat=flat.take(pick), prim=p.take(pick), ids=ids.take(pick, axis=1),
+                        weights=weights.take(pick, axis=1), origin=origin.take(pick, axis=1),
+                        ray=ray.take(pick, axis=1), t=t.take(pick), forward=axes[2].take(pick, axis=1))
+        return seen
 
     def _windows(self, rows: "_Rows", batch: "_Batch", cam: _Camera):
         """Per row, the first pixel column and row and the width and height of a box covering its projection."""
@@ -613,6 +665,32 @@ def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot products over the leading (component) axis, summed as numpy's einsum sums 3 products over a contiguous
     axis, ``(p0 + p2) + p1``: the per-row formulation of this renderer used einsum, and the image stays bit for bit."""
     return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]
+
+
+@dataclasses.dataclass(frozen=True)
+class VisibleSurface:
+    """What a raster frame shows of the moving geoms, one entry per drawn fragment (``visible_surface``).
+
+    Where a flat id repeats (a depth tie), the last entry is the one in the image, as in :meth:`render_batch`.
+    """
+
+    flat: np.ndarray   # [M] instance * size * size + row * size + column
+    geom: np.ndarray   # [M] which moving geom (index into Raster2dRenderer.moving_geoms)
+    local: np.ndarray  # [3, M] the surface point the pixel centre's ray meets, in that geom's frame
+
+
+@dataclasses.dataclass(frozen=True)
+class _Visible:
+    """The fragments of moving primitives that win the depth test, components first (``[3, M]``)."""
+
+    flat: np.ndarray      # [M] instance * size * size + pixel
+    prim: np.ndarray      # [M] primitive (index into the moving geoms)
+    ids: np.ndarray       # [3, M] vertex ids of the crossed triangle
+    weights: np.ndarray   # [3, M] their barycentric weights
+    origin: np.ndarray    # [3, M] the camera in the primitive's frame
+    ray: np.ndarray       # [3, M] the pixel centre's ray in the primitive's frame (forward component 1)
+    t: np.ndarray         # [M] ray parameter where it crosses the mesh: the z-depth
+    forward: np.ndarray   # [3, M] the camera's viewing axis in the primitive's frame
 
 
 @dataclasses.dataclass(frozen=True)
