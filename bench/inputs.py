@@ -6,7 +6,12 @@ instance advanced one step, everything the input needs included (rendering, grou
 
 * ``image``: no transform, the env's uint8 pixels (the reference, ratio 1);
 * ``stack``: FrameStackTransform ``[cur, prev] / 255``; ``diff``: FrameDiffTransform ``[cur, prev - cur] / 255``;
-* ``gt_flow``: ``make_env(..., gt_flow=True)`` + GroundTruthFlowTransform ``[flow_gt, image / 255]``;
+* ``gt_flow``: ``make_env(..., gt_flow=True)`` + GroundTruthFlowTransform ``[flow_gt, image / 255]``; the env's exact
+  flow comes from the raster renderer's ray tests (``flowrl/envs/_raster2d_flow.py``), computed in float64 and
+  emitted as float32 like the MuJoCo-based path (its precision is the flow's definition, not a speed knob);
+* ``gt_flow_env``: the env's ``flow_gt`` alone, no transform (what the exact flow itself costs the env);
+* ``gt_flow_mujoco``: ``gt_flow`` with ``renderer="mujoco"``: MuJoCo draws the frames and the flow comes from its
+  segmentation and depth renders (the path of the 3D and locomotion tasks);
 * ``flow``: FlowTransform(TinyFlowNet(6), with_image=True) in the default precision (bf16 autocast, channels_last);
 * ``flow_fp32``: the same in float32, to show what the default precision buys.
 
@@ -57,11 +62,14 @@ MODES = {
     "stack": ({}, FrameStackTransform),
     "diff": ({}, FrameDiffTransform),
     "gt_flow": ({"gt_flow": True}, GroundTruthFlowTransform),
+    "gt_flow_env": ({"gt_flow": True}, None),
+    "gt_flow_mujoco": ({"gt_flow": True, "renderer": "mujoco"}, GroundTruthFlowTransform),
     "flow": ({}, lambda: FlowTransform(_flow_net(), with_image=True)),
     "flow_fp32": ({}, lambda: FlowTransform(_flow_net(), with_image=True, precision="float32", channels_last=False)),
 }
 OUTPUT_KEY = {"image": keys.PIXELS, "stack": keys.PIXELS_STACK, "diff": keys.PIXELS_DIFF, "gt_flow": keys.FLOW_IMAGE,
-              "flow": keys.FLOW_IMAGE, "flow_fp32": keys.FLOW_IMAGE}
+              "gt_flow_env": keys.FLOW_GT, "gt_flow_mujoco": keys.FLOW_IMAGE, "flow": keys.FLOW_IMAGE,
+              "flow_fp32": keys.FLOW_IMAGE}
 
 
 class Meter:
@@ -137,7 +145,7 @@ def main(argv=None) -> dict:
     }
     print(f"chaser2d, {NUM_ENVS} envs, {args.steps} steps x {args.repeats} repeats, torch threads "
           f"{torch.get_num_threads()}, load average {os.getloadavg()[0]:.1f}; median [min-max] over repeats")
-    print(f"{'mode':<10} {'input':<26} {'env-steps/s':>16} {'ratio':>18} {'env-steps/cpu-s':>18} {'cpu ratio':>18}")
+    print(f"{'mode':<14} {'input':<26} {'env-steps/s':>16} {'ratio':>18} {'env-steps/cpu-s':>18} {'cpu ratio':>18}")
     for name, r in results.items():
         shape = f"{r['input_key']} {list(r['input_shape'][1:])}"
         cells = []
@@ -146,7 +154,7 @@ def main(argv=None) -> dict:
             s, q = r[rate], r[ratio]
             cells.append(f"{s['median']:>5.0f} [{s['min']:.0f}-{s['max']:.0f}]".rjust(17)
                          + f"{q['median']:>6.2f} [{q['min']:.2f}-{q['max']:.2f}]".rjust(19))
-        print(f"{name:<10} {shape:<26}" + "".join(cells))
+        print(f"{name:<14} {shape:<26}" + "".join(cells))
     write_json(args.out, record)
     print(f"wrote {args.out}")
     return record

@@ -65,7 +65,8 @@ class RasterFlow:
         self._mat = np.zeros((frame_gap + 1, num_envs * geoms, 3, 3))
         self._now, self._geoms = 0, geoms
         centres = np.arange(size) + 0.5
-        self._centre_col, self._centre_row = np.tile(centres, size), np.repeat(centres, size)  # per flat pixel
+        self._centres = np.stack([np.tile(centres, size), np.repeat(centres, size)])  # (column, row) per flat pixel
+        self._written = np.zeros(0, np.int64)  # where the last step wrote into flow: all that is non-zero
 
     def reset(self, i: int, data: mujoco.MjData) -> None:
         """Starts instance ``i``'s episode at the pose ``data`` shows now; its flow becomes zero."""
@@ -83,55 +84,53 @@ class RasterFlow:
         before = (self._now + 1) % len(self._pos)
         poses = self.renderer.moving_poses(datas)
         self._pos[self._now], self._mat[self._now] = poses
-        self.flow.fill(0.0)
         flat_flow = self.flow.reshape(-1)
-        image = self.flow.shape[-1] * self.flow.shape[-2]
+        flat_flow[self._written] = 0.0    # cheaper than clearing the whole buffer: the objects cover ~1% of it
+        image, written = self._centres.shape[1], []
         for k, (name, camera) in enumerate(zip(self.camera_names, self.cameras)):
             surface = self.renderer.visible_surface(datas, name, poses)
-            dx, dy = backward_flow_of_surface(surface, camera, self._geoms, self._centre_col, self._centre_row,
-                                              (self._pos[self._now], self._mat[self._now]),
-                                              (self._pos[before], self._mat[before]))
+            flow = backward_flow_of_surface(surface, camera, self._geoms, self._centres,
+                                            (self._pos[self._now], self._mat[self._now]),
+                                            (self._pos[before], self._mat[before]))
             instance, pixel = np.divmod(surface.flat, image)
             at = instance * (2 * len(self.cameras) * image) + 2 * k * image + pixel      # dx of view k in flow
+            written.append(np.concatenate([at, at + image]))                           # dx, then dy
             # where a pixel repeats (a depth tie), the last fragment wins, as in the image
-            flat_flow[at], flat_flow[at + image] = dx, dy
+            flat_flow[written[-1]] = flow.reshape(-1)
+        self._written = np.concatenate(written)
         return self.flow
 
 
-def backward_flow_of_surface(surface, camera, geoms: int, centre_col: np.ndarray, centre_row: np.ndarray,
+def backward_flow_of_surface(surface, camera, geoms: int, centres: np.ndarray,
                              poses_now: tuple[np.ndarray, np.ndarray],
-                             poses_before: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The backward flow (dx, dy in pixels, each ``[M]``) of the fragments of a :class:`VisibleSurface`.
+                             poses_before: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The backward flow ``[2, M]`` (dx, dy in pixels) of the fragments of a :class:`VisibleSurface`.
 
     Args:
         surface: the fragments (flat pixel id, geom, point in the geom's frame) of the current frame.
         camera: the raster's world-fixed camera (``pos``, ``basis`` rows right / up / forward, ``focal``).
         geoms: moving geoms per instance.
-        centre_col, centre_row: each flat pixel's centre in image coordinates (``[size * size]``).
+        centres: each flat pixel's centre (column, row) in image coordinates, ``[2, size * size]``.
         poses_now, poses_before: the moving geoms' (centres ``[N * geoms, 3]``, rotations ``[N * geoms, 3, 3]``,
             instance after instance) at the current frame and ``frame_gap`` steps back.
 
     A fragment of a geom whose pose did not change gets exactly zero (not rounding noise), as does one whose
     earlier point lies on or behind the camera plane.
     """
-    pixels = len(centre_col)
-    instance, pixel = np.divmod(surface.flat, pixels)
+    instance, pixel = np.divmod(surface.flat, centres.shape[1])
     row = instance * geoms + surface.geom
     pos, mat = poses_before
     # Per (instance, geom) row, the affine map from the geom's frame at t to the camera's axes (right, up,
-    # forward) at t - gap: x = A l + b, with A = basis mat and b = basis (pos - camera); table[3 c + j] = A[c, j],
-    # table[9 + c] = b[c], one column per row (a few numpy calls per frame, not per fragment).
-    table = np.empty((12, len(pos)))
-    table[:9] = np.dot(camera.basis, mat).transpose(0, 2, 1).reshape(9, -1)
-    table[9:] = np.dot(camera.basis, (pos - camera.pos).T)
-    table = table.take(row, axis=1)                                                            # [12, M]
-    lx, ly, lz = surface.local
-    right, up, forward = (table[3 * c] * lx + table[3 * c + 1] * ly + table[3 * c + 2] * lz + table[9 + c]
-                          for c in range(3))
+    # forward) at t - gap, x = A l + b with A = basis mat and b = basis (pos - camera): table[j, c] = A[c, j]
+    # and table[3, c] = b[c], so that a frame costs a few numpy calls whatever the number of fragments.
+    table = np.empty((4, 3, len(pos)))
+    table[:3] = np.dot(camera.basis, mat).transpose(2, 0, 1)
+    table[3] = np.dot(camera.basis, (pos - camera.pos).T)
+    table = table.reshape(12, -1).take(row, axis=1).reshape(4, 3, -1)                          # [4, 3, M]
+    local = surface.local
+    seen = table[0] * local[0] + table[1] * local[1] + table[2] * local[2] + table[3]   # right, up, forward [3, M]
     still = (pos == poses_now[0]).all(1) & (mat == poses_now[1]).all((1, 2))                  # [N * geoms]
-    moved = ~still.take(row) & (forward > 0)
-    safe = np.where(moved, forward, 1.0)
-    half = len(camera.x) / 2  # the principal point: the image centre
-    dx = half + camera.focal * right / safe - centre_col.take(pixel)
-    dy = half - camera.focal * up / safe - centre_row.take(pixel)
-    return np.where(moved, dx, 0.0), np.where(moved, dy, 0.0)
+    moved = ~still.take(row) & (seen[2] > 0)
+    scale = np.array([[camera.focal], [-camera.focal]]) / np.where(moved, seen[2], 1.0)       # image y is down
+    flow = seen[:2] * scale + len(camera.x) / 2 - centres.take(pixel, axis=1)   # principal point: the centre
+    return np.where(moved, flow, 0.0)
