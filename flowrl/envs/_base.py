@@ -61,7 +61,14 @@ class FlowMujocoEnv(EnvBase):
         render_quality: ``"fast"`` (no shadows/reflections/MSAA) or ``"paper"`` (MuJoCo defaults).
         high_res: also emit ``pixels_high_res``, the same cameras at 512x512.
         gt_flow: also emit ``flow_gt``, the exact backward flow from the current frame to the frame
-            ``frame_gap`` steps back, computed from the simulator (``flowrl.flow.ground_truth``).
+            ``frame_gap`` steps back, computed from the simulator. Two paths compute the same field
+            (``env.gt_flow_source`` records which): ``"raster"`` for the tasks with ``RASTER = True`` unless
+            ``renderer="mujoco"`` (:class:`~flowrl.envs._raster2d_flow.RasterFlow`: from the raster renderer's own
+            ray tests, which know the geom and surface point of every moving pixel; whatever the render quality),
+            else ``"mujoco"`` (:class:`~flowrl.flow.ground_truth.GroundTruthFlow`: from MuJoCo segmentation and
+            depth renders, two OpenGL renders per frame). Over random states the two agree within 0.005-0.014 px
+            EPE on the moving pixels, 0.06-0.07% of which (silhouette pixels the two rasterisers cover
+            differently) disagree (tests/envs/test_raster2d_flow.py).
         renderer: who draws ``pixels``. ``"mujoco"``: MuJoCo's OpenGL renderer. ``"raster"``:
             :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
@@ -73,8 +80,8 @@ class FlowMujocoEnv(EnvBase):
             in Chaser2d and Catcher2d (the rest are edge pixels that the two rasterisers' sub-pixel rules
             decide differently) and 98% in the multi-texture task (MuJoCo's mipmapped cube-map lookup blends
             the ball's texture faces near a seam; up to ~30 grey levels on a pixel or two), while the static
-            scene is MuJoCo's own pixels. High-resolution renders and ``gt_flow``'s segmentation and depth
-            always use MuJoCo, through renderers made on first use. ``env.renderer`` records the choice.
+            scene is MuJoCo's own pixels. High-resolution renders always use MuJoCo, through a renderer made on
+            first use; ``renderer`` also picks the ``gt_flow`` path (above). ``env.renderer`` records the choice.
     """
 
     XML: ClassVar[str]

@@ -177,8 +177,10 @@ class Raster2dRenderer:
         paint_background: ``paint_background(model, key)`` edits ``model``'s textures so that it shows
             background ``key``; it is called on the static copy before background ``key`` is first drawn.
 
-    ``render_segmentation_depth`` (ground-truth flow) goes to a MuJoCo renderer made on first use, so a run that
-    asks only for RGB frames uses OpenGL only to draw each static background once.
+    :meth:`visible_surface` tells, per pixel a moving geom covers, which geom and which point of its surface the
+    pixel shows: the env's exact flow (``gt_flow=True``, :mod:`flowrl.envs._raster2d_flow`) is computed from it.
+    ``render_segmentation_depth`` (the MuJoCo-based flow on stored states) goes to a MuJoCo renderer made on first
+    use, so a run uses OpenGL only to draw each static background once.
     """
 
     def __init__(self, model: mujoco.MjModel, size: int, quality: RenderQuality,

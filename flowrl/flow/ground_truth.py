@@ -18,9 +18,11 @@ channels 0:2 belong to the first view).
 
 Two entry points:
 
-* :class:`GroundTruthFlow`, the env's ``gt_flow=True`` option: it keeps a per-instance history of the
-  poses the renderer drew (``data.xpos/xmat``, ``data.cam_xpos/xmat`` as ``mj_step`` leaves them), so the
-  flow describes exactly the env's ``pixels`` and ``pixels_prev``.
+* :class:`GroundTruthFlow`, the env's ``gt_flow=True`` option of the 3D and locomotion tasks (and of the 2D
+  tasks with ``renderer="mujoco"``; by default they compute the same field from the raster renderer's ray tests,
+  :mod:`flowrl.envs._raster2d_flow`, with this class as the reference in tests/envs/test_raster2d_flow.py): it
+  keeps a per-instance history of the poses the renderer drew (``data.xpos/xmat``, ``data.cam_xpos/xmat`` as
+  ``mj_step`` leaves them), so the flow describes exactly the env's ``pixels`` and ``pixels_prev``.
 * :func:`ground_truth_flow`, for stored full-physics states: it recomputes the poses from each state with
   ``mj_forward``.
 """
