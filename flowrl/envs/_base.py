@@ -66,9 +66,9 @@ class FlowMujocoEnv(EnvBase):
             ``renderer="mujoco"`` (:class:`~flowrl.envs._raster2d_flow.RasterFlow`: from the raster renderer's own
             ray tests, which know the geom and surface point of every moving pixel; whatever the render quality),
             else ``"mujoco"`` (:class:`~flowrl.flow.ground_truth.GroundTruthFlow`: from MuJoCo segmentation and
-            depth renders, two OpenGL renders per frame). Over random states the two agree within 0.005-0.014 px
-            EPE on the moving pixels, 0.06-0.07% of which (silhouette pixels the two rasterisers cover
-            differently) disagree (tests/envs/test_raster2d_flow.py).
+            depth, one more OpenGL pass per instance and camera). Over random states the two agree within
+            0.005-0.014 px EPE on the moving pixels, 0.06-0.07% of which (silhouette pixels the two rasterisers
+            cover differently) disagree (tests/envs/test_raster2d_flow.py).
         renderer: who draws ``pixels``. ``"mujoco"``: MuJoCo's OpenGL renderer. ``"raster"``:
             :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving

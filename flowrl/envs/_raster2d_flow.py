@@ -11,8 +11,10 @@ covers, which geom wins the depth test and where the pixel centre's ray meets th
 own frame, :meth:`~flowrl.envs._raster2d.Raster2dRenderer.visible_surface`). A point fixed in a rigid geom's
 frame is carried back by the geom's earlier pose, ``x' = pos_(t-gap) + mat_(t-gap) local``, and projected by
 the world-fixed pinhole camera. The MuJoCo-based path instead reads the body and the z-depth of every pixel
-from an OpenGL segmentation and depth render, unprojects, and moves the point by its body's rigid motion: the
-same maths, without two OpenGL renders per frame (two per instance and camera, ~1.3 ms each on a software GL).
+from an OpenGL segmentation-and-depth pass, unprojects, and moves the point by its body's rigid motion: the same
+maths without that pass per instance and camera, and without MuJoCo's RGB frames, which it needs to match
+(bench/inputs.py, Chaser2d, 8 envs: the ground-truth-flow input at 0.81 of the image input's env-steps per
+CPU-second this way, 0.10 with ``renderer="mujoco"``).
 
 Poses are those the renderer drew (``geom_xpos``/``geom_xmat`` as ``mj_step`` leaves them, no ``mj_forward``), so
 a Catcher2d respawn, whose frame still shows the old ball, has the old ball's flow; the frame after it maps the
