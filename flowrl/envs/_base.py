@@ -17,6 +17,7 @@ from torchrl.envs import EnvBase
 from flowrl import keys
 from flowrl.envs import _render
 from flowrl.envs._raster2d import Raster2dRenderer
+from flowrl.envs._raster2d_flow import RasterFlow
 from flowrl.envs._render import CameraRenderer
 from flowrl.flow.ground_truth import GroundTruthFlow
 
@@ -62,7 +63,14 @@ class FlowMujocoEnv(EnvBase):
         render_quality: ``"fast"`` (no shadows/reflections/MSAA) or ``"paper"`` (MuJoCo defaults).
         high_res: also emit ``pixels_high_res``, the same cameras at 512x512.
         gt_flow: also emit ``flow_gt``, the exact backward flow from the current frame to the frame
-            ``frame_gap`` steps back, computed from the simulator (``flowrl.flow.ground_truth``).
+            ``frame_gap`` steps back, computed from the simulator. Two paths compute the same field
+            (``env.gt_flow_source`` records which): ``"raster"`` for the tasks with ``RASTER = True`` unless
+            ``renderer="mujoco"`` (:class:`~flowrl.envs._raster2d_flow.RasterFlow`: from the raster renderer's own
+            ray tests, which know the geom and surface point of every moving pixel; whatever the render quality),
+            else ``"mujoco"`` (:class:`~flowrl.flow.ground_truth.GroundTruthFlow`: from MuJoCo segmentation and
+            depth, one more OpenGL pass per instance and camera). Over random states the two agree within
+            0.005-0.014 px EPE on the moving pixels, 0.06-0.07% of which (silhouette pixels the two rasterisers
+            cover differently) disagree (tests/envs/test_raster2d_flow.py).
         renderer: who draws ``pixels``. ``"mujoco"``: MuJoCo's OpenGL renderer. ``"raster"``:
             :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
@@ -74,8 +82,8 @@ class FlowMujocoEnv(EnvBase):
             in Chaser2d and Catcher2d (the rest are edge pixels that the two rasterisers' sub-pixel rules
             decide differently) and 98% in the multi-texture task (MuJoCo's mipmapped cube-map lookup blends
             the ball's texture faces near a seam; up to ~30 grey levels on a pixel or two), while the static
-            scene is MuJoCo's own pixels. High-resolution renders and ``gt_flow``'s segmentation and depth
-            always use MuJoCo, through renderers made on first use. ``env.renderer`` records the choice.
+            scene is MuJoCo's own pixels. High-resolution renders always use MuJoCo, through a renderer made on
+            first use; ``renderer`` also picks the ``gt_flow`` path (above). ``env.renderer`` records the choice.
     """
 
     XML: ClassVar[str]
@@ -131,9 +139,19 @@ class FlowMujocoEnv(EnvBase):
         # history[:, 0] is the frame frame_gap steps back, history[:, -1] the current one.
         self._history = np.zeros((num_envs, frame_gap + 1, *self._frames.shape[1:]), np.uint8) if prev_pixels else None
         self._make_specs(high_res, prev_pixels)
-        self._flow = None
-        if gt_flow:
+        self._flow, self._flow_renderer = None, None
+        self.gt_flow_source = None
+        """Who computes ``flow_gt``: ``"raster"`` (analytic, :class:`RasterFlow`), ``"mujoco"`` or None (no gt_flow)."""
+        if gt_flow and self.RASTER and renderer != "mujoco":
+            geometry = self._renderer
+            if not use_raster:  # e.g. render_quality="paper": MuJoCo draws the RGB, the raster only the geometry
+                geometry = Raster2dRenderer(self.model, render_size, _render.render_quality("fast"))
+                self._flow_renderer = geometry
+            self._flow, self.gt_flow_source = RasterFlow(geometry, self.CAMERAS, frame_gap, num_envs), "raster"
+        elif gt_flow:
             self._flow = GroundTruthFlow(self.model, self.CAMERAS, render_size, frame_gap, num_envs, self._renderer)
+            self.gt_flow_source = "mujoco"
+        if gt_flow:
             self.observation_spec[keys.FLOW_GT] = Unbounded(shape=self._flow.flow.shape, device=self.device)
         self._set_seed(seed)
 
@@ -302,6 +320,8 @@ class FlowMujocoEnv(EnvBase):
 
     def close(self, *, raise_if_closed: bool = True) -> None:
         self._renderer.close()
+        if self._flow_renderer is not None:
+            self._flow_renderer.close()
         if self._high_res_renderer is not None:
             self._high_res_renderer.close()
         super().close(raise_if_closed=raise_if_closed)
