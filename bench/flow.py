@@ -30,7 +30,7 @@ from omegaconf import OmegaConf
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
 from _common import write_json  # noqa: E402
 
-from flowrl.config import CONFIG_DIR
+from flowrl.config import FLOW_CONFIG_DIR
 from flowrl.flow.dataset import load_pairs
 from flowrl.flow.losses import flow_metrics
 from flowrl.modules import TinyFlowNet, flow_net_input, load_tinyflownet
@@ -157,7 +157,7 @@ def relative_errors(net: TinyFlowNet, variants: list[str], batch: int, seed: int
 
 def validation_epe(net: TinyFlowNet, variants: list[str], dataset: Path, batch: int = 50) -> dict[str, dict]:
     """Each variant's EPE on the held-out pairs of ``dataset``, and its relative change from float32's EPE."""
-    max_flow = OmegaConf.load(CONFIG_DIR / "flow_eval.yaml").max_flow  # the pairs flowrl-flow-eval judges
+    max_flow = OmegaConf.load(FLOW_CONFIG_DIR / "flow_eval.yaml").max_flow  # the pairs flowrl-flow-eval judges
     data = load_pairs(dataset, expected_task=None, split="val", max_flow=max_flow)
     results = {}
     for variant in ["fp32", *[v for v in variants if v != "fp32"]]:

@@ -9,7 +9,7 @@ by condition (task, input, perception trunk, ball speed), refuses directories wh
   flow agent's against speed;
 * ``<figure>.md``: the final scores (mean ± std, seed count), and the relative scores where drawn.
 
-``figure`` defaults to the runs' ``experiment=`` choice (``conf/experiment/<figure>.yaml``; see
+``figure`` defaults to the runs' ``experiment=`` choice (``flowrl/conf/experiment/<figure>.yaml``; see
 ``flowrl.plotting.figures``).
 
 Example:
@@ -59,7 +59,7 @@ def report_missing(spec: FigureSpec, conditions: Sequence[Condition]) -> None:
     tasks = [t for t in spec.tasks if t not in {c.task for c in conditions}]
     series = [s for s in spec.conditions if s not in {(c.input, c.model) for c in conditions}]
     if tasks or series:
-        log.warning("%s: no runs for %s; conf/experiment/%s.yaml gives the commands that make them", spec.name,
+        log.warning("%s: no runs for %s; flowrl/conf/experiment/%s.yaml gives the commands that make them", spec.name,
                     ", ".join([*tasks, *(f"input={i} model={m}" for i, m in series)]), spec.name)
 
 

@@ -1,4 +1,4 @@
-"""The paper-figure experiments: each conf/experiment/<figure>.yaml composes into the multirun its header documents,
+"""The paper-figure experiments: each flowrl/conf/experiment/<figure>.yaml composes into the multirun its header documents,
 the runs match what flowrl-plot draws for that figure, the launchers compose, and a tiny real sweep plots."""
 
 import csv

@@ -51,9 +51,9 @@ def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: st
 def main() -> None:
     import hydra
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
-    @hydra.main(config_path=str(require_config_dir()), config_name="flow_eval", version_base="1.3")
+    @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_eval", version_base="1.3")
     def run(cfg) -> None:
         metrics = evaluate_checkpoint(cfg.checkpoint, cfg.dataset, cfg.out_dir, cfg.split, cfg.panels, cfg.max_flow)
         print(json.dumps(metrics, indent=2))

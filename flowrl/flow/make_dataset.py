@@ -113,9 +113,9 @@ def main() -> None:
     import hydra
     from omegaconf import OmegaConf
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
-    @hydra.main(config_path=str(require_config_dir()), config_name="flow_data", version_base="1.3")
+    @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_data", version_base="1.3")
     def run(cfg) -> None:
         path = generate(Path(cfg.out), cfg.task, cfg.teacher, cfg.pairs, cfg.frame_gap, cfg.seed, cfg.batch,
                         OmegaConf.to_container(cfg.env_kwargs), cfg.overwrite)

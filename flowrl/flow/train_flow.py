@@ -154,9 +154,9 @@ def main() -> None:
     import hydra
     from omegaconf import OmegaConf
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
-    @hydra.main(config_path=str(require_config_dir()), config_name="flow_train", version_base="1.3")
+    @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_train", version_base="1.3")
     def run(cfg) -> None:
         torch.set_num_threads(cfg.threads)
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,

@@ -1,6 +1,6 @@
 """What each paper figure shows: its tasks (one panel each), its conditions in legend order, labels and line styles.
 
-One ``FigureSpec`` per ``conf/experiment/<figure>.yaml``; ``flowrl-plot`` picks the spec named by the runs'
+One ``FigureSpec`` per ``flowrl/conf/experiment/<figure>.yaml``; ``flowrl-plot`` picks the spec named by the runs'
 ``experiment=`` choice, and plots any other directory with ``GENERIC`` (panels and conditions as found).
 Labels follow the paper's names for the inputs (§4: "Image", "Image stack", "Image difference", "LSTM",
 "Segmentation", "Flow").
@@ -30,7 +30,7 @@ class FigureSpec:
     """One figure's layout.
 
     Args:
-        name: the experiment config it plots (``conf/experiment/<name>.yaml``); also the output file stem.
+        name: the experiment config it plots (``flowrl/conf/experiment/<name>.yaml``); also the output file stem.
         title: the figure's title.
         tasks: panel order (tasks found but not listed follow, sorted).
         conditions: ``(input, model)`` pairs in legend order (others found follow, sorted).

@@ -6,7 +6,7 @@
 #   flowrl-train -m experiment=fig3_standard hydra/launcher=slurm                            # one SLURM job per run
 #   flowrl-plot sweep_dir=multirun/fig3_standard
 # input=flow needs a TinyFlowNet per task: flowrl-flow-data task=hopper && flowrl-flow-train task=hopper (and swimmer,
-# walker). The frame gap is the authors' code value (t-3 for all three, conf/env/*.yaml); the paper's text says t-1
+# walker). The frame gap is the authors' code value (t-3 for all three, flowrl/conf/env/*.yaml); the paper's text says t-1
 # (t-4 for Walker). Relaunching the same command continues unfinished runs from their checkpoints.
 resume: true
 
