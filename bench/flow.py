@@ -2,7 +2,9 @@
 
 Variants: float32; channels_last; bf16 autocast (plain and channels_last); torch.compile of float32 and of bf16
 channels_last, the latter also with inductor freezing (dynamo is reset before each variant so recompile limits of
-one cannot leak into the next).
+one cannot leak into the next). ``FlowTransform``'s default, ``precision=auto``, is ``bf16_cl`` on a CPU with native
+bf16 units (AVX512-BF16/AMX) and ``fp32`` elsewhere, where bf16 autocast is emulated; the first line printed says
+which this CPU gets and why (also in the JSON, ``precision_auto``).
 Accuracy of each fast variant: ‖f_fast − f_32‖ / ‖f_32‖ against eager float32 on a fixed batch of random pairs;
 with ``--checkpoint`` and ``--dataset``, also each variant's EPE (all and moving pixels) on the dataset's held-out
 pairs and its relative change from float32's EPE (issue target: within 1%).
@@ -31,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when t
 from _common import write_json  # noqa: E402
 
 from flowrl.config import FLOW_CONFIG_DIR
+from flowrl.modules.precision import native_bf16, precision_choice
 from flowrl.flow.dataset import load_pairs
 from flowrl.flow.losses import flow_metrics
 from flowrl.modules import TinyFlowNet, flow_net_input, load_tinyflownet
@@ -195,6 +198,9 @@ def main(argv=None) -> dict:
     else:
         net = TinyFlowNet(args.in_channels, args.variant, generator=torch.Generator().manual_seed(args.seed)).eval()
     flops = count_flops(net)
+    auto, why = precision_choice("auto")
+    print(f"precision=auto (what FlowTransform, flowrl-flow-eval and the agents run) is {auto} here: {why}; "
+          f"native bf16: {native_bf16()}, CPU capability {torch.backends.cpu.get_cpu_capability()}")
     print(f"FLOPs per pair: {flops / 1e9:.4f} GFLOP counted from layer shapes "
           f"(expected {EXPECTED_GFLOP_2D} GFLOP for the 2D net, guides/perf_cpu.md)")
 
@@ -258,6 +264,7 @@ def main(argv=None) -> dict:
         "command": " ".join(["python", sys.argv[0]] + (sys.argv[1:] if argv is None else list(argv))),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"), "cpu_count": os.cpu_count(),
         "torch": torch.__version__, "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "native_bf16": native_bf16(), "precision_auto": {"resolves_to": auto, "why": why},
         "machine": platform.machine(), "processor": platform.processor(),
         "net": {"in_channels": net.in_channels, "variant": net.variant,
                 "weights": str(args.checkpoint) if args.checkpoint else f"random init, seed {args.seed}"},

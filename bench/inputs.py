@@ -7,8 +7,10 @@ instance advanced one step, everything the input needs included (rendering, grou
 * ``image``: no transform, the env's uint8 pixels (the reference, ratio 1);
 * ``stack``: FrameStackTransform ``[cur, prev] / 255``; ``diff``: FrameDiffTransform ``[cur, prev - cur] / 255``;
 * ``gt_flow``: ``make_env(..., gt_flow=True)`` + GroundTruthFlowTransform ``[flow_gt, image / 255]``;
-* ``flow``: FlowTransform(TinyFlowNet(6), with_image=True) in the default precision (bf16 autocast, channels_last);
-* ``flow_fp32``: the same in float32, to show what the default precision buys.
+* ``flow``: FlowTransform(TinyFlowNet(6), with_image=True) in its default precision, ``auto``: bf16 autocast with
+  channels_last on a CPU with native bf16 units (AVX512-BF16/AMX), float32 elsewhere (the table says which ran, why);
+* ``flow_fp32``: the same in float32, to show what the default precision buys (the same as ``flow`` without bf16
+  units).
 
 The net has random weights (the cost does not depend on them). Modes are interleaved repeat by repeat and each
 ratio is taken within one repeat, so a shared, noisy machine affects numerator and denominator alike; results are
@@ -75,6 +77,9 @@ class Meter:
         self.run(WARMUP_STEPS)
         shape = tuple(self.td[OUTPUT_KEY[name]].shape)
         self.input_shape, self.input_dtype = shape, str(self.td[OUTPUT_KEY[name]].dtype)
+        flow = getattr(self.env, "transform", None)  # the mode's one transform
+        self.precision = None if not isinstance(flow, FlowTransform) else {"precision": flow.precision, "why": flow.precision_reason,
+                                                    "channels_last": flow.channels_last}
 
     def run(self, steps: int) -> tuple[float, float]:
         """Steps ``steps`` times; returns the elapsed wall-clock and CPU seconds (this process, all threads)."""
@@ -120,7 +125,7 @@ def main(argv=None) -> dict:
 
     results = {
         name: {"input_key": OUTPUT_KEY[name], "input_shape": meters[name].input_shape,
-               "input_dtype": meters[name].input_dtype,
+               "input_dtype": meters[name].input_dtype, "flow_net_precision": meters[name].precision,
                "env_steps_per_s": rates["wall"][name], "env_steps_per_s_summary": _summary(rates["wall"][name]),
                "ratio_to_image": _summary(ratios["wall"][name]),
                "env_steps_per_cpu_s": rates["cpu"][name], "env_steps_per_cpu_s_summary": _summary(rates["cpu"][name]),
@@ -137,6 +142,10 @@ def main(argv=None) -> dict:
     }
     print(f"chaser2d, {NUM_ENVS} envs, {args.steps} steps x {args.repeats} repeats, torch threads "
           f"{torch.get_num_threads()}, load average {os.getloadavg()[0]:.1f}; median [min-max] over repeats")
+    for name, meter in meters.items():
+        if meter.precision is not None:
+            print(f"{name}: TinyFlowNet in {meter.precision['precision']} (channels_last={meter.precision['channels_last']})"
+                  f" because {meter.precision['why']}")
     print(f"{'mode':<10} {'input':<26} {'env-steps/s':>16} {'ratio':>18} {'env-steps/cpu-s':>18} {'cpu ratio':>18}")
     for name, r in results.items():
         shape = f"{r['input_key']} {list(r['input_shape'][1:])}"

@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from flowrl.flow.dataset import FlowPairs, load_pairs
 from flowrl.flow.losses import FLOW_LOSS_WEIGHTINGS, flow_loss, flow_metrics
+from flowrl.modules.precision import autocast, memory_format, resolve_precision
 from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
 from flowrl.run_logger import RunLogger
 
@@ -58,11 +59,23 @@ def batch_indices(n: int, batch_size: int, step: int, seed: int) -> torch.Tensor
 
 
 @torch.no_grad()
-def evaluate(net: TinyFlowNet, data: FlowPairs, batch_size: int = 500) -> dict[str, float]:
-    """Flow metrics of ``net`` on every pair of ``data`` (EPE all / moving pixels, and the zero-flow baseline)."""
+def predict_flow(net: TinyFlowNet, pairs: torch.Tensor, precision: str = "float32") -> torch.Tensor:
+    """float32 full-resolution flow of uint8 ``pairs`` ``[N, 2C, H, W]`` in ``precision`` (bf16 | float32)."""
+    fmt = memory_format(precision)
+    net.to(memory_format=fmt)
+    with autocast(precision):
+        flow = net(pairs.float().div_(255).contiguous(memory_format=fmt))[0]
+    return flow.float().contiguous()
+
+
+def evaluate(net: TinyFlowNet, data: FlowPairs, batch_size: int = 500, precision: str = "float32") -> dict[str, float]:
+    """Flow metrics of ``net`` on every pair of ``data`` (EPE all / moving pixels, and the zero-flow baseline),
+    with the net run in ``precision`` (``"auto"``: ``flowrl.modules.precision``'s rule)."""
+    precision = resolve_precision(precision)
+    was_training = net.training
     net.eval()
-    flows = [net(data.pairs[i:i + batch_size].float().div_(255))[0] for i in range(0, len(data), batch_size)]
-    net.train()
+    flows = [predict_flow(net, data.pairs[i:i + batch_size], precision) for i in range(0, len(data), batch_size)]
+    net.train(was_training)
     return flow_metrics(torch.cat(flows), data.flow)
 
 
@@ -70,9 +83,6 @@ def _save_state(path: Path, net, optimizer, step: int) -> None:
     tmp = path.with_name(path.name + ".tmp")
     torch.save({"net": net.state_dict(), "optimizer": optimizer.state_dict(), "step": step}, tmp)
     os.replace(tmp, path)
-
-
-PRECISIONS = ("float32", "bf16")
 
 
 def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSchedule = FlowSchedule(),
@@ -83,24 +93,23 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     """Trains and returns the final validation metrics; writes ``tinyflownet.pt`` and logs under ``out_dir``.
 
     ``precision="bf16"`` runs the forward pass under bf16 autocast with channels-last tensors (the loss and the
-    optimiser stay float32): about 3x the float32 speed on CPUs with bf16 matrix units, at a precision cost that
-    ``flowrl-flow-eval`` measures in float32. ``loss_weighting`` is ``flow_loss``'s: ``"code"`` (the authors' mean
+    optimiser stay float32): about 3x the float32 speed on CPUs with bf16 matrix units, ~14x slower without them;
+    ``"auto"`` picks bf16 only where the CPU has them (``flowrl.modules.precision``). Validation runs in the same
+    precision; ``flowrl-flow-eval`` measures the saved net in the precision ``FlowTransform`` will run it in. ``loss_weighting`` is ``flow_loss``'s: ``"code"`` (the authors' mean
     over all pixels) or ``"balanced"`` (static and moving pixels weighted equally; what short CPU schedules need).
     ``max_flow`` drops the pairs across a teleport from training and validation (``load_pairs``).
     """
-    if precision not in PRECISIONS:
-        raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
+    precision = resolve_precision(precision)
     if loss_weighting not in FLOW_LOSS_WEIGHTINGS:
         raise ValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
-    bf16 = precision == "bf16"
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     train_data = load_pairs(dataset, expected_task=task, split="train", max_flow=max_flow)
     val_data = load_pairs(dataset, expected_task=task, split="val", max_flow=max_flow)
     torch.manual_seed(seed)
     net = TinyFlowNet(train_data.pairs.shape[1], variant=variant)
-    memory_format = torch.channels_last if bf16 else torch.contiguous_format
-    net.to(memory_format=memory_format)
+    fmt = memory_format(precision)
+    net.to(memory_format=fmt)
     optimizer = torch.optim.Adam(net.parameters(), lr=schedule.lr, betas=(0.9, 0.999), eps=1e-8)
     logger = RunLogger(out_dir, "logs", loggers, config=config)
     state_path, step = out_dir / "train_state.pt", 0
@@ -123,8 +132,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
         step += 1
         for group in optimizer.param_groups:
             group["lr"] = schedule.lr_at(step)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            flow, upflow = net(pair.contiguous(memory_format=memory_format))
+        with autocast(precision):
+            flow, upflow = net(pair.contiguous(memory_format=fmt))
         loss = flow_loss(flow.float(), upflow.float(), target, loss_weighting)
         if not torch.isfinite(loss):
             raise NonFiniteLossError(f"TinyFlowNet loss is {loss.item()} at step {step}; the last good checkpoint "
@@ -135,7 +144,7 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
         losses.append(loss.item())
         bar.update(1)
         if step % val_every == 0 or step == schedule.steps:
-            metrics = {f"val/{k}": v for k, v in evaluate(net, val_data).items()}
+            metrics = {f"val/{k}": v for k, v in evaluate(net, val_data, precision=precision).items()}
             metrics |= {"train/loss": sum(losses) / len(losses), "train/lr": schedule.lr_at(step),
                         "time/pairs_per_s": len(losses) * batch_size / (time.perf_counter() - started)}
             logger.log_metrics(metrics, step)
@@ -144,8 +153,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
         if step % checkpoint_every == 0 or step == schedule.steps:
             _save_state(state_path, net, optimizer, step)
     bar.close()
+    final = evaluate(net, val_data, precision=precision)
     net.to(memory_format=torch.contiguous_format)
-    final = evaluate(net, val_data)
     save_tinyflownet(out_dir / "tinyflownet.pt", net, task, {**meta, "steps": step, "val": final})
     return final
 

@@ -8,6 +8,7 @@ import torch
 from torch import nn
 
 from flowrl.modules.orthogonal_init import SQRT2, orthogonal_init_
+from flowrl.modules.precision import PRECISIONS, autocast, memory_format, resolve_precision  # noqa: F401
 
 STATE_UNITS = 64
 """Width of the state (``vector``) branch, FC + tanh."""
@@ -43,8 +44,9 @@ class ActorCriticTrunk(nn.Module):
         flow_net: optional flow network called on the [prev, cur] pair; it returns ``(flow, upflow)``.
         pair_scales: factors for the previous and current frames fed to ``flow_net``.
         middle: keep the middle FC (``False`` for the LSTM agent).
-        precision: ``"float32"`` (the code's) or ``"bf16"``: the perception CNN runs under CPU bf16 autocast
-            with channels-last weights and input, its features cast back to float32 (the FCs, heads, log-probs
+        precision: ``"float32"`` (the code's) or ``"bf16"``: the perception CNN (and the from-scratch
+            ``flow_net``) runs under CPU bf16 autocast with channels-last weights and input, its features (and
+            flow) cast back to float32 (the FCs, heads, log-probs
             and losses stay float32). On CPUs with bf16 matrix units (AVX512-BF16/AMX) the CNN is the largest
             cost of a PPO update and this makes the whole update ~14% faster (bench/train.py), at a feature
             error of ~0.4% relative. The parameters stay float32, so checkpoints do not depend on it.
@@ -81,8 +83,10 @@ class ActorCriticTrunk(nn.Module):
         if precision not in PRECISIONS:
             raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
         self.perception, self.flow_net, self.precision = perception, flow_net, precision
-        if precision == "bf16":
-            self.perception.to(memory_format=torch.channels_last)  # in place: the Parameters stay the same objects
+        if precision == "bf16":  # in place: the Parameters stay the same objects
+            self.perception.to(memory_format=torch.channels_last)
+            if flow_net is not None:
+                flow_net.to(memory_format=torch.channels_last)
         self.image_scales = tuple(float(s) for s in image_scales)
         self.pair_scales = tuple(float(s) for s in pair_scales)
         self.state_fc = orthogonal_init_(nn.Linear(state_dim, STATE_UNITS), SQRT2, generator)
@@ -103,8 +107,10 @@ class ActorCriticTrunk(nn.Module):
         images = [_scaled(x, s) for x, s in zip(inputs[n_pair:n_pair + n_images], self.image_scales)]
         if self.flow_net is not None:
             prev, cur = (_scaled(x, s) for x, s in zip(inputs[:2], self.pair_scales))
-            flow, _ = self.flow_net(torch.cat([prev, cur], dim=-3))  # the half-resolution output is unused
-            images.insert(0, flow)
+            pair = torch.cat([prev, cur], dim=-3).contiguous(memory_format=memory_format(self.precision))
+            with autocast(self.precision, pair.device):
+                flow, _ = self.flow_net(pair)  # the half-resolution output is unused
+            images.insert(0, flow.float())
         x = images[0] if len(images) == 1 else torch.cat(images, dim=-3)
         batch = x.shape[:-3]
         features = self._perceive(x.reshape(-1, *x.shape[-3:])).reshape(*batch, -1)
@@ -116,24 +122,8 @@ class ActorCriticTrunk(nn.Module):
     def _perceive(self, x: torch.Tensor) -> torch.Tensor:
         if self.precision == "float32":
             return self.perception(x)
-        with torch.autocast(x.device.type, dtype=torch.bfloat16):
-            return self.perception(x.contiguous(memory_format=torch.channels_last)).float()
-
-
-PRECISIONS = ("float32", "bf16")
-"""Arithmetic of the perception CNN (see ``ActorCriticTrunk``)."""
-
-
-def resolve_precision(name: str, device: str | torch.device = "cpu") -> str:
-    """``"auto"`` -> ``"bf16"`` on a CPU with native bf16 arithmetic (where it is faster), else ``"float32"``.
-
-    Without bf16 units, CPU autocast emulates bf16 and is slower than float32; on GPUs float32 is kept, as the
-    code ran. Other names are returned as they are (``ActorCriticTrunk`` checks them).
-    """
-    if name != "auto":
-        return name
-    native = torch.device(device).type == "cpu" and torch.ops.mkldnn._is_mkldnn_bf16_supported()
-    return "bf16" if native else "float32"
+        with autocast(self.precision, x.device):
+            return self.perception(x.contiguous(memory_format=memory_format(self.precision))).float()
 
 
 def _scaled(x: torch.Tensor, scale: float) -> torch.Tensor:

@@ -11,6 +11,7 @@ from torch import nn
 from torchrl.data import TensorSpec
 
 from flowrl import keys
+from flowrl.modules.precision import autocast, memory_format, precision_choice
 from flowrl.modules.tinyflownet import load_tinyflownet
 from flowrl.transforms import functional as F
 from flowrl.transforms._previous_frame import PreviousFrameTransform
@@ -21,8 +22,6 @@ CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 SAME_IMAGES_AS = {"keepup3d_high_penalty": "keepup3d"}
 """Tasks whose images (scene, cameras, object motion) are another task's: they share its TinyFlowNet. KeepUp3d's
 high-motion-penalty variant differs only in the reward (spec/envs.md §6.5)."""
-PRECISIONS = ("bf16", "float32")
-"""``bf16``: bfloat16 autocast (the fast CPU path, guides/perf_cpu.md); ``float32``: full precision."""
 
 
 def shipped_flow_checkpoints(directory: str | os.PathLike | None = None) -> list[str]:
@@ -85,8 +84,10 @@ class FlowTransform(PreviousFrameTransform):
         with_image: write ``[flow, cur / 255]`` instead of the flow alone.
         frame_gap, prev_key, reset_key: as for :class:`FrameDiffTransform`.
         device: where the net runs (default: where its parameters are).
-        precision: ``"bf16"`` (bfloat16 autocast, default) or ``"float32"``.
-        channels_last: run the convolutions in channels_last memory format (faster on CPU).
+        precision: ``"auto"`` (default: bf16 autocast with channels-last tensors on a CPU with native bf16 units,
+            float32 elsewhere, see ``flowrl.modules.precision``), ``"bf16"`` or ``"float32"``. What runs is
+            ``self.precision``, and why, ``self.precision_reason``.
+        channels_last: run the convolutions in channels_last memory format; ``None`` (default): with bf16 only.
 
     Example:
         >>> from torchrl.envs import TransformedEnv
@@ -101,9 +102,7 @@ class FlowTransform(PreviousFrameTransform):
                  task: str | None = None, in_key: NestedKey = keys.PIXELS, out_key: NestedKey | None = None,
                  with_image: bool = False, frame_gap: int = 1, prev_key: NestedKey | None = None,
                  reset_key: NestedKey | None = None, device: str | torch.device | None = None,
-                 precision: str = "bf16", channels_last: bool = True):
-        if precision not in PRECISIONS:
-            raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
+                 precision: str = "auto", channels_last: bool | None = None):
         if flownet is not None and (checkpoint is not None or task is not None):
             raise ValueError("pass either flownet or checkpoint/task to FlowTransform, not both")
         if flownet is None:
@@ -115,6 +114,9 @@ class FlowTransform(PreviousFrameTransform):
         super().__init__(in_key, out_key, frame_gap, prev_key, reset_key)
         if device is None:
             device = next(iter(flownet.parameters()), torch.empty(0)).device
+        precision, self.precision_reason = precision_choice(precision, device)
+        if channels_last is None:
+            channels_last = memory_format(precision) == torch.channels_last
         net = flownet.to(device).eval().requires_grad_(False)
         if channels_last:
             net = net.to(memory_format=torch.channels_last)
@@ -141,7 +143,7 @@ class FlowTransform(PreviousFrameTransform):
         with torch.inference_mode():
             if self.channels_last:
                 x = x.contiguous(memory_format=torch.channels_last)
-            with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.precision == "bf16"):
+            with autocast(self.precision, self.device):
                 out = self.flownet(x)
             flow = out[0] if isinstance(out, (tuple, list)) else out
         # Outside inference mode: a copy is an ordinary tensor that autograd may save (inference tensors it refuses).

@@ -52,15 +52,14 @@ def test_output_is_an_ordinary_tensor_a_trained_network_can_use():
     assert conv.weight.grad is not None
 
 
-def test_bf16_default_is_within_one_percent_of_float32(envs):
+def test_bf16_is_within_one_percent_of_float32(envs):
     env = envs(num_envs=4)
     td = env.reset()
     nxt = env.step(td.set(keys.ACTION, actions_for(env, 1)[0]))["next"]
     pair = F.flow_net_pair(td[keys.PIXELS], nxt[keys.PIXELS])
     net = TinyFlowNet(6, generator=torch.Generator().manual_seed(0))
-    fast = FlowTransform(net).predict(pair)
+    fast = FlowTransform(net, precision="bf16").predict(pair)
     exact = FlowTransform(net, precision="float32", channels_last=False).predict(pair)
-    assert FlowTransform(net).precision == "bf16"
     assert (fast - exact).norm() / exact.norm() <= 0.01
 
 

@@ -6,5 +6,6 @@ transforms:
     task: ${env.name}
     with_image: true
     frame_gap: ${env.frame_gap}
+    precision: auto     # bf16 + channels-last on a CPU with native bf16 units (AVX512-BF16/AMX), else float32
 agent:
   image_keys: [flow_image]

@@ -5,6 +5,7 @@ transforms:
   - _target_: flowrl.transforms.FlowTransform
     task: ${env.name}
     frame_gap: ${env.frame_gap}
+    precision: auto     # bf16 + channels-last on a CPU with native bf16 units (AVX512-BF16/AMX), else float32
   - _target_: flowrl.transforms.FlowVectorTransform
 agent:
   image_keys: [pixels]

@@ -9,6 +9,7 @@ checkpoint: outputs/flow/${task}/tinyflownet.pt
 dataset: data/flow/${task}_gt.h5
 split: val
 panels: 4
+precision: auto        # auto: bf16 only on a CPU with native bf16 units (as FlowTransform runs), else float32
 max_flow: 20           # px: leave out pairs across a teleport, as flowrl-flow-train does (null: every pair)
 out_dir: outputs/flow/${task}/eval
 

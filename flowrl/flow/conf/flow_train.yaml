@@ -12,7 +12,8 @@ variant: code          # code | paper (Table S3: no upsampled flow into the last
 batch_size: 8
 max_flow: 20           # px: pairs whose exact flow is longer anywhere cross a teleport (a respawn) and are left out
 loss_weighting: code  # code (mean over all pixels) | balanced (static and moving pixels weighted equally)
-precision: float32     # bf16: forward under bf16 autocast, channels-last (~3x faster on CPUs with bf16 units)
+precision: float32     # bf16: forward under bf16 autocast, channels-last (~3x faster on CPUs with bf16 units,
+                       # ~14x slower without); auto: bf16 only where the CPU has them
 seed: 0
 threads: 1             # torch threads; 1 on a shared 2-core CPU (two threads next to any other job run ~30x slower)
 val_every: 5000
