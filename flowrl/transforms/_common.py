@@ -2,12 +2,34 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict.utils import NestedKey
 from torchrl.data import Composite, TensorSpec
 from torchrl.envs import Compose, Transform
 
 from flowrl import keys
+
+
+def key_list(keys_: Sequence[NestedKey] | NestedKey) -> list[NestedKey]:
+    """A key or a list of keys as a list, as TorchRL's ``in_keys``/``out_keys`` take them (a tuple is one nested key)."""
+    return [keys_] if isinstance(keys_, (str, tuple)) else list(keys_)
+
+
+def suffixed(keys_: Sequence[NestedKey], suffix: str) -> list[NestedKey]:
+    """Each key with ``suffix`` on its last name: ``pixels`` -> ``pixels_diff``, ``("cam", "rgb")`` -> ``("cam", "rgb_diff")``."""
+    return [f"{k}{suffix}" if isinstance(k, str) else (*k[:-1], f"{k[-1]}{suffix}") for k in keys_]
+
+
+def reject_singular_keys(who: str, kwargs: dict) -> None:
+    """One-line error for the old ``in_key=``/``out_key=``/``prev_key=`` arguments (TorchRL's are plural)."""
+    old = [k for k in ("in_key", "out_key", "prev_key") if k in kwargs]
+    if old:
+        raise TypeError(f"{who} takes {', '.join(f'{k}s=[...]' for k in old)} (lists, as TorchRL transforms do), not "
+                        f"{', '.join(f'{k}=' for k in old)}; e.g. {who}(in_keys=['pixels'])")
+    if kwargs:
+        raise TypeError(f"{who} got unexpected arguments {sorted(kwargs)}")
 
 
 def spec_of(spec: Composite, key: NestedKey, who: str) -> TensorSpec:

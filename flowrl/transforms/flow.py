@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -14,6 +15,7 @@ from flowrl import keys
 from flowrl.modules.precision import autocast, memory_format, precision_choice
 from flowrl.modules.tinyflownet import load_tinyflownet
 from flowrl.transforms import functional as F
+from flowrl.transforms._common import key_list, reject_singular_keys
 from flowrl.transforms._previous_frame import PreviousFrameTransform
 from flowrl.transforms._specs import motion_with_image_spec
 
@@ -65,8 +67,10 @@ class FlowTransform(PreviousFrameTransform):
     on ``device``, under ``torch.inference_mode``; the result comes back as an ordinary float32 tensor on the images'
     device (safe to feed to a network that is being trained).
 
-    Output (``out_key``): float32 ``[*B, F, H, W]`` with F = 2 (one view) or 4 (two views) at ``flow``; with
+    Output (one per in_key): float32 ``[*B, F, H, W]`` with F = 2 (one view) or 4 (two views) at ``flow``; with
     ``with_image=True`` the flow agent's input ``[flow, cur / 255]`` (F + C channels) at ``flow_image`` instead.
+    Those are the defaults for ``in_keys=["pixels"]``; other in_keys default to ``<in_key>_flow`` /
+    ``<in_key>_flow_image``.
     Feed ``flow`` to :class:`MotionMaskTransform` or :class:`FlowVectorTransform` for the segmentation and vector
     agents. A TinyFlowNet trained from scratch by RL belongs in the policy, not in a transform (no gradient here).
 
@@ -80,38 +84,50 @@ class FlowTransform(PreviousFrameTransform):
             load one from ``checkpoint`` / ``task``.
         checkpoint: path of a ``save_tinyflownet`` file.
         task: with ``checkpoint``, the task the checkpoint must be for; alone, load ``CHECKPOINT_DIR/<task>.pt``.
-        in_key: the image key; out_key: defaults to ``flow`` or ``flow_image`` (``with_image``).
+        in_keys: the image keys (default ``["pixels"]``), each with its own history; out_keys: one per in_key.
         with_image: write ``[flow, cur / 255]`` instead of the flow alone.
-        frame_gap, prev_key, reset_key: as for :class:`FrameDiffTransform`.
+        frame_gap, prev_keys, reset_key: as for :class:`FrameDiffTransform`.
         device: where the net runs (default: where its parameters are).
         precision: ``"auto"`` (default: bf16 autocast with channels-last tensors on a CPU with native bf16 units,
             float32 elsewhere, see ``flowrl.modules.precision``), ``"bf16"`` or ``"float32"``. What runs is
             ``self.precision``, and why, ``self.precision_reason``.
         channels_last: run the convolutions in channels_last memory format; ``None`` (default): with bf16 only.
 
-    Example:
-        >>> from torchrl.envs import TransformedEnv
+    Examples:
+        >>> from torchrl.envs import Compose, GymEnv, ToTensorImage, TransformedEnv
         >>> from flowrl.envs import make_env
-        >>> from flowrl.modules import TinyFlowNet
-        >>> env = TransformedEnv(make_env("chaser2d", num_envs=8), FlowTransform(TinyFlowNet(6), with_image=True))
+        >>> env = TransformedEnv(make_env("chaser2d", num_envs=8), FlowTransform(task="chaser2d", with_image=True))
         >>> env.reset()["flow_image"].shape
         torch.Size([8, 5, 84, 84])
+
+        The shipped Chaser2d net on another TorchRL env's 3-channel images (``DMControlEnv(..., from_pixels=True)``
+        goes the same way, after ``ToTensorImage``):
+
+        >>> gym = TransformedEnv(GymEnv("InvertedPendulum-v5", from_pixels=True, pixels_only=False, width=84, height=84),
+        ...                      Compose(ToTensorImage(in_keys=["pixels"]),
+        ...                              FlowTransform(task="chaser2d", in_keys=["pixels"])))
+        >>> gym.rollout(3)["next", "flow"].shape
+        torch.Size([3, 2, 84, 84])
     """
 
     def __init__(self, flownet: nn.Module | None = None, *, checkpoint: str | os.PathLike | None = None,
-                 task: str | None = None, in_key: NestedKey = keys.PIXELS, out_key: NestedKey | None = None,
-                 with_image: bool = False, frame_gap: int = 1, prev_key: NestedKey | None = None,
+                 task: str | None = None, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, with_image: bool = False,
+                 frame_gap: int = 1, prev_keys: Sequence[NestedKey] | NestedKey | None = None,
                  reset_key: NestedKey | None = None, device: str | torch.device | None = None,
-                 precision: str = "auto", channels_last: bool | None = None):
+                 precision: str = "auto", channels_last: bool | None = None, **unexpected):
+        reject_singular_keys("FlowTransform", unexpected)
         if flownet is not None and (checkpoint is not None or task is not None):
             raise ValueError("pass either flownet or checkpoint/task to FlowTransform, not both")
         if flownet is None:
             flownet = load_flow_net(task=task, checkpoint=checkpoint)
         if not isinstance(flownet, nn.Module):
             raise TypeError(f"flownet must be an nn.Module, got {type(flownet).__name__}")
-        if out_key is None:
-            out_key = keys.FLOW_IMAGE if with_image else keys.FLOW
-        super().__init__(in_key, out_key, frame_gap, prev_key, reset_key)
+        in_keys = key_list(keys.PIXELS if in_keys is None else in_keys)
+        if out_keys is None and in_keys == [keys.PIXELS]:
+            out_keys = [keys.FLOW_IMAGE if with_image else keys.FLOW]
+        super().__init__(in_keys, out_keys, frame_gap, prev_keys, reset_key,
+                         out_suffix="_flow_image" if with_image else "_flow")
         if device is None:
             device = next(iter(flownet.parameters()), torch.empty(0)).device
         precision, self.precision_reason = precision_choice(precision, device)
@@ -132,7 +148,8 @@ class FlowTransform(PreviousFrameTransform):
     def _check_channels(self, pair_channels: int) -> None:
         expected = getattr(self.flownet, "in_channels", None)
         if expected is not None and expected != pair_channels:
-            raise ValueError(f"FlowTransform's net takes {expected} input channels but {self.in_keys[0]!r} pairs have "
+            images = self.in_keys[0] if len(self.in_keys) == 1 else self.in_keys
+            raise ValueError(f"FlowTransform's net takes {expected} input channels but {images!r} pairs have "
                              f"{pair_channels}; use a net trained on {pair_channels // 2}-channel frames")
 
     def predict(self, pair: torch.Tensor) -> torch.Tensor:

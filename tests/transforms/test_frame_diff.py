@@ -52,7 +52,7 @@ def test_frame_gap_means_steps_back_clamped_to_the_first_frame():
 
 
 def test_transform_compose_by_hand():
-    t = Compose(FrameDiffTransform(out_key="diff1"), FrameDiffTransform(out_key="diff2", frame_gap=2))
+    t = Compose(FrameDiffTransform(out_keys=["diff1"]), FrameDiffTransform(out_keys=["diff2"], frame_gap=2))
     td = TensorDict({keys.PIXELS: constant_frames([5])[0]}, batch_size=())
     t._reset(td.empty(), td)
     for v in (25, 65):
@@ -189,12 +189,12 @@ def test_flat_samples_are_refused():
 def test_prev_key_mode_is_stateless_and_equals_the_history_mode(envs):
     env = TransformedEnv(envs(num_envs=2, prev_pixels=True),
                          Compose(FrameDiffTransform(),
-                                 FrameDiffTransform(out_key="from_env", prev_key=keys.PIXELS_PREV)))
+                                 FrameDiffTransform(out_keys=["from_env"], prev_keys=[keys.PIXELS_PREV])))
     seen = play(env, actions_for(env, 3), resets={1: [False, True]})
     for _, td in seen:
         torch.testing.assert_close(td["from_env"], td[keys.PIXELS_DIFF], rtol=0, atol=0)
     flat = torch.cat([td.select(keys.PIXELS, keys.PIXELS_PREV, keys.PIXELS_DIFF) for _, td in seen])  # flat is fine
-    torch.testing.assert_close(FrameDiffTransform(out_key="x", prev_key=keys.PIXELS_PREV)(flat.clone())["x"],
+    torch.testing.assert_close(FrameDiffTransform(out_keys=["x"], prev_keys=[keys.PIXELS_PREV])(flat.clone())["x"],
                                flat[keys.PIXELS_DIFF])
 
 
@@ -218,4 +218,4 @@ def test_bad_arguments_raise_actionable_errors(envs):
     with pytest.raises(ValueError, match="pass frame_gap=2"):
         TransformedEnv(envs(frame_gap=2), FrameDiffTransform()).reset()
     with pytest.raises(KeyError, match="reads 'camera'.*which the env does not emit"):
-        TransformedEnv(envs(), FrameDiffTransform(in_key="camera")).reset()
+        TransformedEnv(envs(), FrameDiffTransform(in_keys=["camera"])).reset()

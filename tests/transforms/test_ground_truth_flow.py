@@ -35,7 +35,7 @@ def test_same_layout_as_the_flow_agent(envs):
     """Same key, shape and channel order as FlowTransform(with_image=True); values are the env's flow_gt."""
     env = TransformedEnv(gt_env(envs, num_envs=2),
                          Compose(GroundTruthFlowTransform(),
-                                 FlowTransform(DiffFlow(), with_image=True, out_key="pred")))
+                                 FlowTransform(DiffFlow(), with_image=True, out_keys=["pred"])))
     check_env_specs(env)
     assert env.observation_spec[keys.FLOW_IMAGE].shape == env.observation_spec["pred"].shape == (2, 5, 84, 84)
     for kind, td in play(env, actions_for(env, 3), resets={1: [False, True]}):
