@@ -108,7 +108,8 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
     """Plays ``episodes`` paired episodes per policy on ``run_dir``'s task and input; returns the summary dict.
 
     The summary holds, per policy, the scores and returns of every episode with their mean, std and standard
-    error, and for each policy after the first Welch's t-test of its scores against the first's.
+    error, and for each policy after the first Welch's t-tests of its scores (``welch_p_vs_<first>``) and of its
+    returns (``welch_p_return_vs_<first>``) against the first's.
     """
     unknown = [p for p in policies if p not in POLICIES]
     if unknown or not policies:
@@ -132,12 +133,17 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
         results[name] = {"score": score.tolist(), "return": ret.tolist(), **_moments("score", score),
                          **_moments("return", ret)}
     reference = policies[0]
-    for name in policies[1:]:
-        test = stats.ttest_ind(results[reference]["score"], results[name]["score"], equal_var=False)
-        # Identical constant samples (e.g. all zero) give NaN: no evidence of a difference
-        results[name][f"welch_p_vs_{reference}"] = 1.0 if np.isnan(test.pvalue) else float(test.pvalue)
+    for name in policies[1:]:  # the score (the paper's metric) and the shaped return (what moves first)
+        for metric, key in (("score", f"welch_p_vs_{reference}"), ("return", f"welch_p_return_vs_{reference}")):
+            test = stats.ttest_ind(results[reference][metric], results[name][metric], equal_var=False)
+            # Identical constant samples (e.g. all zero) give NaN: no evidence of a difference
+            results[name][key] = 1.0 if np.isnan(test.pvalue) else float(test.pvalue)
     return {"run_dir": str(run_dir), "task": cfg.env.name, "input": cfg.input.name, "frames": int(state["frames"]),
             "episodes": episodes, "seed": seed, "policies": results}
+
+
+def _p(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2g}"
 
 
 def format_table(summary: dict) -> str:
@@ -145,11 +151,12 @@ def format_table(summary: dict) -> str:
     reference = next(iter(summary["policies"]))
     lines = [f"{summary['task']} / {summary['input']} after {summary['frames']:,} frames, "
              f"{summary['episodes']} paired episodes",
-             f"| policy | score | return | Welch p (score) vs {reference} |", "|---|---|---|---|"]
+             f"| policy | score | return | Welch p (score) vs {reference} | Welch p (return) vs {reference} |",
+             "|---|---|---|---|---|"]
     for name, r in summary["policies"].items():
-        p = r.get(f"welch_p_vs_{reference}")
+        p_score, p_return = (r.get(f"welch_p{m}_vs_{reference}") for m in ("", "_return"))
         lines.append(f"| {name} | {r['score_mean']:.2f} ± {r['score_sem']:.2f} | {r['return_mean']:.1f} ± "
-                     f"{r['return_sem']:.1f} | {'—' if p is None else f'{p:.2g}'} |")
+                     f"{r['return_sem']:.1f} | {_p(p_score)} | {_p(p_return)} |")
     return "\n".join(lines)
 
 

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+from scipy import stats as scipy_stats
 from omegaconf import OmegaConf
 from torchrl.envs import ExplorationType
 from torchrl.envs.utils import RandomPolicy
@@ -84,6 +85,14 @@ def test_every_policy_sees_the_same_episodes_and_gets_a_welch_test(run_dir):
     assert again["return"] == first["return"]
     table = format_table(summary)
     assert "| uniform |" in table and "64 frames" in table
+    # The return's test beside the score's: Welch's t statistic by hand, p from Student's t with Welch's dof
+    a, b = np.array(first["return"]), np.array(uniform["return"])
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    t = (a.mean() - b.mean()) / np.sqrt(va + vb)
+    dof = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    assert uniform["welch_p_return_vs_agent"] == pytest.approx(2 * scipy_stats.t.sf(abs(t), dof))
+    assert "Welch p (return) vs agent" in table.splitlines()[1]
+    assert f"{uniform['welch_p_return_vs_agent']:.2g} |" in table.splitlines()[-1]
 
 
 def test_bad_input_gives_one_line_errors(run_dir, tmp_path):
