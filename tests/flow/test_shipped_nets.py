@@ -6,7 +6,9 @@ import torch
 from flowrl.envs import TASKS
 from flowrl.flow.losses import flow_metrics
 from flowrl.flow.make_dataset import dataset_env_kwargs, rollout_batch
-from flowrl.modules import flow_net_input, load_tinyflownet
+from flowrl.flow.train_flow import predict_flow
+from flowrl.modules import load_tinyflownet
+from flowrl.modules.precision import resolve_precision
 from flowrl.transforms.flow import CHECKPOINT_DIR
 
 SHIPPED = sorted(p.stem for p in CHECKPOINT_DIR.glob("*.pt"))
@@ -29,8 +31,8 @@ def test_shipped_net_beats_zero_flow_on_unseen_episodes(task):
     prev, cur, target = frames[:, :-gap].flatten(0, 1), frames[:, gap:].flatten(0, 1), flow[:, gap:].flatten(0, 1)
     keep = target.flatten(1).abs().amax(1) <= MAX_FLOW
     assert loaded.net.in_channels == 2 * cur.shape[1]
-    with torch.no_grad():
-        pred = loaded.net(flow_net_input(prev[keep], cur[keep]))[0]
+    # In the precision FlowTransform runs it in on this machine (bf16 only with native bf16 units)
+    pred = predict_flow(loaded.net, torch.cat([prev[keep], cur[keep]], dim=1), resolve_precision("auto"))
     m = flow_metrics(pred, target[keep])
     assert m["moving_fraction"] > 0
     # 2D: the README's 0.3x target on the held-out split, with slack for 80 fresh pairs; 3D and locomotion
