@@ -5,6 +5,7 @@
 # WHEEL_SMOKE_DEPS=<site-packages> takes the dependencies from an existing environment instead of the package
 # indexes (offline machines); the wheel itself is still the one built here.
 set -euo pipefail
+unset PYTHONPATH   # the installed wheel, not a source tree, must answer the imports
 cd "$(dirname "$0")/.."
 root=$PWD
 work=$(mktemp -d)
@@ -15,7 +16,7 @@ python3 -m venv "$work/venv"
 if [[ -n "${WHEEL_SMOKE_DEPS:-}" ]]; then
   site=$(python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
   echo "$WHEEL_SMOKE_DEPS" > "$site/_smoke_deps.pth"   # plain path: the source tree's editable hook is not run
-  pip install -q --no-deps "$work"/dist/flowrl-*.whl
+  pip install -q --no-deps --ignore-installed "$work"/dist/flowrl-*.whl   # not the environment's own flowrl
 else
   pip install -q --upgrade pip
   pip install -q torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
