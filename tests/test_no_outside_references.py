@@ -47,7 +47,7 @@ def citations_in(text: str) -> list[tuple[int, str]]:
 
 def test_the_scan_sees_the_repository():
     names = {p.relative_to(ROOT).as_posix() for p in repository_text_files()}
-    assert {"README.md", "docs/fidelity.md", "flowrl/ppo_loss.py", "conf/ppo.yaml", "flowrl/envs/hopper.xml"} <= names
+    assert {"README.md", "docs/fidelity.md", "flowrl/ppo_loss.py", "flowrl/conf/ppo.yaml", "flowrl/envs/hopper.xml"} <= names
 
 
 @pytest.mark.parametrize("line", [
