@@ -11,6 +11,7 @@ defaults:
   - _self_
   - experiment: null
   - debug: null
+  - override hydra/job_logging: stdout   # log lines go to the console; no empty train.log in the run directory
 
 seed: 0
 device: cpu
@@ -27,6 +28,10 @@ resume: false         # continue the run in hydra.run.dir from its checkpoint.pt
 run_name: ${env.name}-${input.name}-s${seed}
 
 hydra:
+  output_subdir: null   # flowrl-train records a run's first launch in .hydra/ itself: no later launch rewrites it
+  callbacks:
+    validate_config:    # checks the composed config before Hydra creates the run directory
+      _target_: flowrl.config_check.ValidateConfigCallback
   job:
     chdir: false
   run:

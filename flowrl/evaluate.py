@@ -35,8 +35,10 @@ from torchrl.envs.utils import RandomPolicy
 from tqdm import tqdm
 
 from flowrl import keys
-from flowrl.modules.tinyflownet import _first_line  # torch.load's errors span lines; keep ours to one
+from flowrl.config_check import check_eval_config
+from flowrl.errors import UserFileNotFoundError, UserValueError, report_user_errors
 from flowrl.plotting.runs import CONFIG
+from flowrl.run_checkpoint import AGENT_KEYS, check_identity, identity, load_agent_state, load_checkpoint, saved_identity
 from flowrl.train import add_agent_transforms, build_agent, build_env
 from flowrl.train_env import transform_of
 from flowrl.transforms import ReturnScalingTransform, StateNormTransform
@@ -46,20 +48,20 @@ POLICIES = ("agent", "agent_sampled", "uniform", "untrained")
 
 
 def load_run(run_dir: str | os.PathLike) -> tuple[DictConfig, dict]:
-    """The job config and the checkpoint of a ``flowrl-train`` run directory."""
+    """The job config and the checkpoint of a ``flowrl-train`` run directory, checked to be the same run."""
     run_dir = Path(run_dir)
     config_path, checkpoint_path = run_dir / CONFIG, run_dir / "checkpoint.pt"
     if not config_path.is_file():
-        raise FileNotFoundError(f"{run_dir} has no {CONFIG}; pass the directory a flowrl-train run wrote "
-                                f"(e.g. outputs/train/chaser2d-diff-s0)")
+        raise UserFileNotFoundError(f"{run_dir} has no {CONFIG}; pass the directory a flowrl-train run wrote "
+                                    f"(e.g. outputs/train/chaser2d-diff-s0)")
     if not checkpoint_path.is_file():
-        raise FileNotFoundError(f"{run_dir} has no checkpoint.pt yet; let the run reach checkpoint_every_frames first")
-    try:
-        state = torch.load(checkpoint_path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise ValueError(f"{checkpoint_path} is not a readable checkpoint (truncated or corrupted?): "
-                         f"{_first_line(e)}") from e
-    return OmegaConf.load(config_path), state
+        raise UserFileNotFoundError(f"{run_dir} has no checkpoint.pt yet; let the run reach checkpoint_every_frames "
+                                    f"first")
+    state, cfg = load_checkpoint(checkpoint_path), OmegaConf.load(config_path)
+    check_identity(saved_identity(state, run_dir, AGENT_KEYS), identity(cfg, AGENT_KEYS),
+                   f"{checkpoint_path} holds another agent than {config_path} describes", "checkpoint", "config",
+                   "evaluate the run directory this checkpoint came from")
+    return cfg, state
 
 
 def episode_results(env: TransformedEnv, policy: TensorDictModuleBase, exploration: ExplorationType,
@@ -87,13 +89,13 @@ def episode_results(env: TransformedEnv, policy: TensorDictModuleBase, explorati
     return score, ret
 
 
-def _policy(name: str, env: TransformedEnv, agent, state: dict):
+def _policy(name: str, env: TransformedEnv, agent, state: dict, source: Path):
     """``(policy, exploration)`` for one of ``POLICIES``; ``agent`` is a fresh one of the run's architecture."""
     if name == "uniform":
         return RandomPolicy(env.action_spec), ExplorationType.RANDOM
     if name == "untrained":
         return agent.actor, ExplorationType.RANDOM
-    agent.actor.load_state_dict(state["actor"])
+    load_agent_state(agent.actor, state["actor"], source)
     return agent.actor, ExplorationType.DETERMINISTIC if name == "agent" else ExplorationType.RANDOM
 
 
@@ -112,9 +114,9 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
     """
     unknown = [p for p in policies if p not in POLICIES]
     if unknown or not policies:
-        raise ValueError(f"unknown policies {unknown or '(none given)'}; choose from {list(POLICIES)}")
+        raise UserValueError(f"unknown policies {unknown or '(none given)'}; choose from {list(POLICIES)}")
     if episodes < 2:
-        raise ValueError(f"flowrl-eval needs episodes >= 2 for a standard error, got {episodes}")
+        raise UserValueError(f"flowrl-eval needs episodes >= 2 for a standard error, got {episodes}")
     cfg, state = load_run(run_dir)
     results: dict[str, dict] = {}
     for name in policies:
@@ -122,7 +124,7 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
         env = build_env(cfg, episodes, seed)
         agent = build_agent(cfg, env)
         add_agent_transforms(env, agent)  # every policy gets the run's chain, so its saved state loads
-        policy, exploration = _policy(name, env, agent, state)
+        policy, exploration = _policy(name, env, agent, state, Path(run_dir) / "checkpoint.pt")
         env.transform.load_state_dict(state["env_transforms"])  # the run's normaliser statistics, then frozen
         for cls in (StateNormTransform, ReturnScalingTransform):
             if (transform := transform_of(env, cls)) is not None:
@@ -159,7 +161,9 @@ def main() -> None:
     from flowrl.config import require_config_dir
 
     @hydra.main(config_path=str(require_config_dir()), config_name="eval", version_base="1.3")
+    @report_user_errors("flowrl-eval")
     def run(cfg: DictConfig) -> None:
+        check_eval_config(cfg)
         torch.set_num_threads(cfg.threads)
         if cfg.gl_threads is not None:  # as flowrl-train: read by Mesa when the first GL context is made
             os.environ.setdefault("LP_NUM_THREADS", str(cfg.gl_threads))

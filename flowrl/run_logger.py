@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 from torchrl.record.loggers import CSVLogger, Logger
@@ -32,6 +33,11 @@ class RunLogger:
             raise ValueError(f"unknown logger {unknown}; expected a subset of {list(LOGGERS)}")
         self.log_dir, self.name = Path(log_dir), name
         self.csv = CSVLogger(name, log_dir=str(self.log_dir))
+        for unused in ("texts", "videos"):  # made by TorchRL's CSV logger on creation, and again on first use
+            try:
+                (self.log_dir / name / unused).rmdir()
+            except OSError:  # not empty (written to by a caller) or already gone
+                pass
         self.backends: list[Logger] = [self.csv]
         if "wandb" in backends:
             from torchrl.record.loggers import WandbLogger
@@ -46,11 +52,22 @@ class RunLogger:
         return self.log_dir / self.name / "scalars"
 
     def resume_from(self, step: int) -> None:
-        """Drops CSV rows with a step greater than ``step``."""
-        for path in self.scalars_dir.glob("**/*.csv"):
-            rows = [row for row in csv.reader(path.open()) if row and int(float(row[0])) <= step]
-            with path.open("w", newline="") as f:
+        """Drops CSV rows with a step greater than ``step``, atomically per file.
+
+        Each file's kept rows go to ``<file>.tmp`` beside it, are fsynced and renamed over the file, so a kill at
+        any moment leaves either the old file or the trimmed one, never a partial one (a stale ``.tmp`` from a
+        kill is overwritten by the next resume).
+        """
+        for path in sorted(self.scalars_dir.glob("**/*.csv")):
+            with path.open(newline="") as f:
+                rows = [row for row in csv.reader(f) if row and int(float(row[0])) <= step]
+            tmp = path.with_name(path.name + ".tmp")
+            with tmp.open("w", newline="") as f:
                 csv.writer(f).writerows(rows)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+            _fsync_dir(path.parent)  # the rename itself survives a power cut
 
     def log_metrics(self, metrics: dict[str, float], step: int) -> None:
         for backend in self.backends:
@@ -62,3 +79,11 @@ class RunLogger:
         if not path.exists():
             return []
         return [(int(float(s)), float(v)) for s, v in csv.reader(path.open()) if s]
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -31,11 +31,22 @@ from flowrl.modules.actor_critic import ActorCritic, make_actor_critic, recurren
 from flowrl.modules.trunk import resolve_precision
 from flowrl.ppo_loss import make_gae, make_ppo_loss
 from flowrl.rollout_gae import RolloutValueGAE, collection_policy
+from flowrl.config_check import check_train_config
+from flowrl.errors import RunExistsError, report_user_errors
+from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_identity, flat_settings, identity,
+                                   load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
+                                   write_run_config)
 from flowrl.run_logger import RunLogger
 from flowrl.train_env import make_train_env, transform_of
 from flowrl.transforms import ReturnScalingTransform, StateNormTransform
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
 from flowrl.video import save_eval_video
+
+
+DIVERGED_ACTION_SCALE = 100.0
+"""How many times the action bounds the policy's mean action or std may reach before the run counts as diverged:
+every task clips or penalises actions beyond their bounds, so such a policy only collects control penalties (the
+diverged ``ppo.lr=1.0`` run's return of -1.2e7 came from it), while a healthy policy stays within a few bounds."""
 
 
 class TrainingDivergedError(RuntimeError):
@@ -89,29 +100,37 @@ def evaluate(agent: ActorCritic, env: TransformedEnv, video_path: Path | None = 
     return metrics
 
 
-def save_checkpoint(path: Path, agent: ActorCritic, optimizer, env: TransformedEnv, frames: int, updates: int) -> None:
-    state = {"actor": agent.actor.state_dict(), "value_head": agent.value_head.state_dict(),
-             "optimizer": optimizer.state_dict(), "env_transforms": env.transform.state_dict(),
-             "frames": frames, "updates": updates, "torch_rng": torch.get_rng_state()}
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)  # atomic: a kill mid-write leaves the previous checkpoint intact
+def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
+          hydra_config: DictConfig | None = None) -> dict[str, float]:
+    """Trains the agent of ``cfg`` and returns the last metrics logged; everything is written under ``out_dir``.
 
-
-def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[str, float]:
-    """Trains the agent of ``cfg`` and returns the last metrics logged; everything is written under ``out_dir``."""
+    A fresh run records ``cfg`` (and ``hydra_config``, the launching command's Hydra config) in
+    ``out_dir/.hydra/``; a resumed one checks it is the same run (``flowrl.run_checkpoint``) before it writes.
+    """
+    check_train_config(cfg)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     ppo = cfg.ppo
-    torch.manual_seed(cfg.seed)
     checkpoint_path = out_dir / "checkpoint.pt"
     if not cfg.resume and (checkpoint_path.exists() or (out_dir / "logs").exists()):
-        raise FileExistsError(f"{out_dir} already holds a run; pass resume=true to continue it or choose another "
-                              f"hydra.run.dir")
-    state = torch.load(checkpoint_path, weights_only=True) if cfg.resume and checkpoint_path.exists() else None
+        raise RunExistsError(f"{out_dir} already holds a run; pass resume=true to continue it or choose another "
+                             f"hydra.run.dir")
+    state = load_checkpoint(checkpoint_path) if cfg.resume and checkpoint_path.exists() else None
+    previous_config = None
+    if cfg.resume and (state is not None or (out_dir / RUN_CONFIG).is_file()):
+        found = saved_identity(state or {}, out_dir)
+        check_identity(found, identity(cfg), f"resume=true: {out_dir} holds another run", "the run",
+                       "this launch", "resume it with the settings it was started with, or start a new run in "
+                       "another hydra.run.dir")
+        if state is not None and "config" in state:
+            previous_config = state["config"]
+        elif (out_dir / RUN_CONFIG).is_file():
+            previous_config = flat_settings(OmegaConf.load(out_dir / RUN_CONFIG))
+    if not (out_dir / RUN_CONFIG).is_file():
+        write_run_config(out_dir, cfg, hydra_config)
     frames, updates = (state["frames"], state["updates"]) if state else (0, 0)
     if frames >= cfg.total_frames:
         return {}  # a finished run that is resumed (e.g. a relaunched sweep) has nothing left to do
+    torch.manual_seed(cfg.seed)
 
     # Environment (a resumed run reseeds its envs past the episodes it has seen) and agent
     env = build_env(cfg, ppo.num_envs, cfg.seed + frames)
@@ -121,9 +140,10 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
     params = list({id(p): p for m in (agent.actor, agent.value_head) for p in m.parameters()}.values())
     optimizer = torch.optim.Adam(params, lr=ppo.lr, eps=ppo.adam_eps)
     if state:
-        agent.actor.load_state_dict(state["actor"])
-        agent.value_head.load_state_dict(state["value_head"])
+        load_agent_state(agent.actor, state["actor"], checkpoint_path)
+        load_agent_state(agent.value_head, state["value_head"], checkpoint_path)
         optimizer.load_state_dict(state["optimizer"])
+        apply_resumed_settings(optimizer, cfg, previous_config, out_dir, frames)  # after: the saved lr would win
         env.transform.load_state_dict(state["env_transforms"])
         torch.set_rng_state(state["torch_rng"])
 
@@ -148,6 +168,7 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
                           total_frames=max(cfg.total_frames - frames, frames_per_batch),
                           auto_register_policy_transforms=False)  # add_agent_transforms did it already
     bar = tqdm(total=cfg.total_frames, initial=frames, desc=cfg.run_name, unit="frame", disable=not progress)
+    action_bound = float(env.action_spec.space.high.abs().max().maximum(env.action_spec.space.low.abs().max()))
     metrics: dict[str, float] = {}
     started = time.perf_counter()
     for data in collector:
@@ -164,14 +185,15 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
                     out = loss_module(batch)
                 loss = out["loss_objective"] + out["loss_critic"]
                 if not torch.isfinite(loss):
-                    raise TrainingDivergedError(
-                        f"PPO loss is {loss.item()} at frame {frames}; the last good checkpoint {checkpoint_path} "
-                        f"is kept — resume from it with a lower ppo.lr or check the inputs")
+                    raise diverged(f"PPO loss is {loss.item()}", frames, checkpoint_path)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(params, ppo.max_grad_norm)
+                grad_norm = torch.nn.utils.clip_grad_norm_(params, ppo.max_grad_norm)
+                if not torch.isfinite(grad_norm):
+                    raise diverged(f"the gradient norm is {grad_norm.item()}", frames, checkpoint_path)
                 optimizer.step()
                 losses.append(out.select("loss_objective", "loss_critic", "kl_approx", "clip_fraction").detach())
+        check_update(agent, params, batch, action_bound, frames, checkpoint_path)  # before it is saved or acts
         collector.update_policy_weights_()
         frames += data.numel()
         updates += 1
@@ -187,13 +209,42 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[s
         if "train/score" in metrics:
             bar.set_postfix(score=f"{metrics['train/score']:.1f}")
         if frames % cfg.checkpoint_every_frames < frames_per_batch or frames >= cfg.total_frames:
-            save_checkpoint(checkpoint_path, agent, optimizer, env, frames, updates)
+            save_checkpoint(checkpoint_path, cfg, agent, optimizer, env, frames, updates)
         started = time.perf_counter()
     bar.close()
     collector.shutdown()
     if eval_env is not None:
         eval_env.close()
     return metrics
+
+
+def diverged(what: str, frames: int, checkpoint_path: Path) -> TrainingDivergedError:
+    """The error that stops a diverged run, saying whether a checkpoint from before the divergence exists."""
+    if checkpoint_path.exists():
+        kept = (f"the last good checkpoint {checkpoint_path} (frame {load_checkpoint(checkpoint_path)['frames']}) "
+                f"is kept — resume from it with a lower ppo.lr (resume=true ppo.lr=...) or check the inputs")
+    else:
+        kept = "no checkpoint yet — start again with a lower ppo.lr or check the inputs"
+    return TrainingDivergedError(f"{what} at frame {frames}; {kept}")
+
+
+@torch.no_grad()
+def check_update(agent: ActorCritic, params: list[torch.Tensor], batch: TensorDictBase, action_bound: float,
+                 frames: int, checkpoint_path: Path) -> None:
+    """Raises ``TrainingDivergedError`` if the update left a parameter non-finite, or a policy whose mean action or
+    std on (part of) its last minibatch is ``DIVERGED_ACTION_SCALE`` times the action bound: divergence that stays
+    finite (a too high ``ppo.lr``) and that the loss alone does not show."""
+    if not all(torch.isfinite(p).all() for p in params):
+        raise diverged("a parameter of the agent is non-finite after the update", frames, checkpoint_path)
+    recurrent = agent.lstm is not None
+    probe = batch[:1] if recurrent else batch[:32]  # a few samples suffice: divergence is not subtle
+    with set_recurrent_mode(recurrent), set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = agent.actor(probe.clone(recurse=False))
+    loc, scale = out[keys.LOC].abs().mean().item(), out[keys.SCALE].mean().item()
+    limit = DIVERGED_ACTION_SCALE * action_bound
+    if not (loc <= limit and scale <= limit):
+        raise diverged(f"the policy diverged (mean |action mean| {loc:.3g}, mean std {scale:.3g}; the actions are "
+                       f"bounded by {action_bound:g})", frames, checkpoint_path)
 
 
 def minibatches(data: TensorDictBase, count: int, recurrent: bool):
@@ -220,12 +271,17 @@ def main() -> None:
     from flowrl.config import require_config_dir
 
     @hydra.main(config_path=str(require_config_dir()), config_name="train", version_base="1.3")
+    @report_user_errors("flowrl-train")
     def run(cfg: DictConfig) -> float:
+        check_train_config(cfg)  # a sweep's job: the callback checked only the sweep's base config
         torch.set_num_threads(cfg.threads)
         if cfg.gl_threads is not None:  # read by Mesa when the first GL context is made, so set before any env
             os.environ.setdefault("LP_NUM_THREADS", str(cfg.gl_threads))
-        metrics = train(cfg, HydraConfig.get().runtime.output_dir)
+        out_dir = HydraConfig.get().runtime.output_dir
+        print(f"flowrl-train: run directory {out_dir}", flush=True)
+        metrics = train(cfg, out_dir, hydra_config=HydraConfig.get())
         print(" ".join(f"{k}={v:.3f}" for k, v in metrics.items()))
+        print(f"flowrl-train: {'finished' if metrics else 'nothing left to train'}; the run is in {out_dir}")
         return float(metrics.get("eval/score", np.nan))
 
     run()

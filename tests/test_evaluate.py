@@ -22,7 +22,7 @@ TINY = ["ppo.num_envs=2", "ppo.steps_per_env=32", "total_frames=64", "eval.episo
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """A finished 64-frame Chaser2d run with its job config where flowrl-train's Hydra would save it."""
+    """A finished 64-frame Chaser2d run; train() records its job config in .hydra/ as flowrl-train does."""
     from hydra import compose, initialize_config_dir
 
     from flowrl.config import CONFIG_DIR
@@ -31,8 +31,7 @@ def run_dir(tmp_path_factory):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = compose("train", overrides=["env=chaser2d", "input=diff", *TINY])
     train_module.train(cfg, out, progress=False)
-    (out / CONFIG).parent.mkdir()
-    OmegaConf.save(cfg, out / CONFIG)
+    assert OmegaConf.load(out / CONFIG) == cfg
     return out
 
 

@@ -8,3 +8,6 @@ eval:
   every_frames: 2048
   episodes: 2
 checkpoint_every_frames: 2048
+hydra:
+  run:
+    dir: outputs/debug/${run_name}   # its own directory: a debug run never blocks the real run of its task and input

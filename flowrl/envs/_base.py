@@ -24,6 +24,18 @@ RENDERERS = ("auto", "mujoco", "raster")
 """Values of the ``renderer`` kwarg."""
 HIGH_RES_SIZE = 512
 """Side of the high-resolution renders (the authors' ``add_high_res_output``, spec/envs.md §8)."""
+UNSTABLE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                      mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)]
+"""MuJoCo's instability warnings: it has reset the instance's state (or zeroed its controls) mid-episode. Their
+counters start at 0 on every reset, so any count after a step means that step (or an ignored earlier error)."""
+
+
+class NonFiniteActionError(ValueError):
+    """An action with a NaN or infinite component reached the env; nothing was simulated."""
+
+
+class PhysicsInstabilityError(RuntimeError):
+    """MuJoCo reported an instability (and reset the instance's physics) during a step."""
 
 
 @dataclasses.dataclass
@@ -192,7 +204,7 @@ class FlowMujocoEnv(EnvBase):
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
         mask = np.ones(self.num_envs, dtype=bool)
         if tensordict is not None and keys.RESET in tensordict.keys():
-            mask = tensordict.get(keys.RESET).reshape(self.num_envs).cpu().numpy()
+            mask = self._reset_mask(tensordict.get(keys.RESET))
         reset = np.flatnonzero(mask)
         for i in reset:
             mujoco.mj_resetData(self.model, self.physics[i])
@@ -208,11 +220,13 @@ class FlowMujocoEnv(EnvBase):
         return self._output(zeros, zeros, np.zeros(self.num_envs, bool), with_reward=False)
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
-        actions = tensordict.get(keys.ACTION).detach().cpu().numpy().astype(np.float64)
+        actions = self._checked_actions(tensordict.get(keys.ACTION))
         reward, score = np.zeros(self.num_envs), np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         for i in range(self.num_envs):
             outcome = self._advance(i, actions[i])
+            if self.physics[i].warning.number[UNSTABLE_WARNINGS].any():  # ~2 us: all counters in one read
+                self._raise_instability(i)
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
         self._render_instances(np.arange(self.num_envs), self._render_order)
         self._steps[:] += 1  # in place: assigning an attribute of an EnvBase costs ~40 us (nn.Module.__setattr__)
@@ -222,6 +236,44 @@ class FlowMujocoEnv(EnvBase):
         if self._flow is not None:
             self._flow.step(self.physics)
         return self._output(reward, score, terminated, with_reward=True)
+
+    # ------------------------------------------------------------------ input checks
+    def _checked_actions(self, action: torch.Tensor) -> np.ndarray:
+        """The actions as float64 ``[num_envs, ACTION_DIM]``, or an error before any physics is touched.
+
+        Non-finite actions are refused rather than simulated: MuJoCo would reset the instance's physics
+        mid-episode (NaN control) or the rewards would be infinite, and the episode would go on reporting
+        ``done=False`` with finite observations. Finite actions outside the bounds pass, as in the authors'
+        code: the tasks clip them (MuJoCo's ctrlrange, the mocap step size) or penalise them on their raw value.
+        """
+        expected = (self.num_envs, self.ACTION_DIM)
+        if tuple(action.shape) != expected:
+            raise ValueError(f"{type(self).__name__} takes actions of shape {list(expected)} (num_envs, action "
+                             f"components), got {list(action.shape)}; pass {self.ACTION_DIM} components per instance")
+        actions = action.detach().cpu().numpy().astype(np.float64)
+        bad = np.flatnonzero(~np.isfinite(actions).all(-1))
+        if len(bad):
+            raise NonFiniteActionError(
+                f"non-finite action (NaN or inf) for env instance(s) {bad.tolist()} at episode step(s) "
+                f"{self._steps[bad].tolist()}, e.g. {actions[bad[0]].tolist()}; nothing was simulated: the policy "
+                f"that produced it has diverged (lower the learning rate) or its inputs are broken")
+        return actions
+
+    def _reset_mask(self, reset: torch.Tensor) -> np.ndarray:
+        """TorchRL's ``"_reset"`` entry as a bool ``[num_envs]`` array, refused in one line if malformed."""
+        if reset.dtype != torch.bool or reset.numel() != self.num_envs or reset.shape[0] != self.num_envs:
+            raise ValueError(f"the {keys.RESET!r} mask must be a bool tensor of shape [{self.num_envs}] or "
+                             f"[{self.num_envs}, 1] (one entry per instance), got {reset.dtype} of shape "
+                             f"{list(reset.shape)}")
+        return reset.reshape(self.num_envs).cpu().numpy()
+
+    def _raise_instability(self, i: int) -> None:
+        counts = self.physics[i].warning.number
+        raised = [mujoco.mjtWarning(w).name for w in UNSTABLE_WARNINGS if counts[w]]
+        raise PhysicsInstabilityError(
+            f"MuJoCo's simulation of env instance {i} became unstable at episode step {int(self._steps[i])} "
+            f"({', '.join(raised)}) and reset its physics; the episode is corrupted: reset the env, and check "
+            f"the actions and the task's model")
 
     # ------------------------------------------------------------------ helpers
     def _render(self, i: int) -> None:

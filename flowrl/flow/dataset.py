@@ -20,6 +20,8 @@ import h5py
 import numpy as np
 import torch
 
+from flowrl.errors import UserFileNotFoundError, UserValueError, one_line
+
 FORMAT_VERSION = 1
 REGENERATE = "regenerate it with `flowrl-flow-data task=<task> out=<path>`"
 
@@ -45,11 +47,11 @@ class DatasetMeta:
     def from_attrs(cls, path: Path, attrs) -> DatasetMeta:
         missing = [f.name for f in dataclasses.fields(cls) if f.name not in attrs]
         if missing:
-            raise ValueError(f"flow dataset {path} lacks metadata {missing}; it was not written by flowrl: {REGENERATE}")
+            raise UserValueError(f"flow dataset {path} lacks metadata {missing}; it was not written by flowrl: {REGENERATE}")
         values = {f.name: attrs[f.name] for f in dataclasses.fields(cls)}
         meta = cls(**{k: (v.item() if isinstance(v, np.generic) else v) for k, v in values.items()})
         if meta.version != FORMAT_VERSION:
-            raise ValueError(f"flow dataset {path} has format version {meta.version}, this flowrl reads "
+            raise UserValueError(f"flow dataset {path} has format version {meta.version}, this flowrl reads "
                              f"{FORMAT_VERSION}: {REGENERATE}")
         return meta
 
@@ -66,10 +68,10 @@ def _open(path: Path, mode: str = "r") -> h5py.File:
     try:
         return h5py.File(path, mode)
     except FileNotFoundError:
-        raise FileNotFoundError(f"flow dataset {path} does not exist: create it with "
+        raise UserFileNotFoundError(f"flow dataset {path} does not exist: create it with "
                                 f"`flowrl-flow-data task=<task> out={path}`") from None
     except OSError as error:
-        raise ValueError(f"flow dataset {path} is corrupted or not HDF5 ({error}); delete it and "
+        raise UserValueError(f"flow dataset {path} is corrupted or not HDF5 ({error}); delete it and "
                          f"{REGENERATE}") from None
 
 
@@ -85,7 +87,7 @@ class DatasetWriter:
             found = DatasetMeta.from_attrs(self.tmp, self.file.attrs)
             if found != meta:
                 self.file.close()
-                raise ValueError(f"cannot resume {self.tmp}: it was started with {found}, not {meta}; delete it "
+                raise UserValueError(f"cannot resume {self.tmp}: it was started with {found}, not {meta}; delete it "
                                  f"or rerun with the same settings")
         else:
             self.tmp.parent.mkdir(parents=True, exist_ok=True)
@@ -172,16 +174,28 @@ def load_pairs(path: Path, expected_task: str | None = None, split: str = "all",
     path = Path(path)
     if split not in ("all", "train", "val"):
         raise ValueError(f"unknown split {split!r}; expected 'all', 'train' or 'val'")
+    if path.name.endswith(".partial"):
+        raise UserValueError(f"{path} is an unfinished flow dataset (flowrl-flow-data writes <name>.partial until "
+                             f"every episode is in); finish it by rerunning the same flowrl-flow-data command, then "
+                             f"load {path.with_suffix('')}")
     with _open(path) as f:
         meta = DatasetMeta.from_attrs(path, f.attrs)
+        complete = int(f.attrs.get("complete_episodes", meta.episodes))
+        if complete != meta.episodes:  # a partial file renamed by hand: its missing episodes would read as zeros
+            raise UserValueError(f"flow dataset {path} holds {complete} of its {meta.episodes} episodes (an "
+                                 f"unfinished file); {REGENERATE}")
         if expected_task is not None and meta.task != expected_task:
-            raise ValueError(f"flow dataset {path} was made for task {meta.task!r}, not {expected_task!r}")
+            raise UserValueError(f"flow dataset {path} was made for task {meta.task!r}, not {expected_task!r}")
         if target not in f:
-            raise ValueError(f"flow dataset {path} has no {target!r}; it holds {sorted(f.keys())}")
+            raise UserValueError(f"flow dataset {path} has no {target!r}; it holds {sorted(f.keys())}")
         n_val = max(1, round(meta.episodes * val_fraction)) if meta.episodes > 1 else 0
         episodes = {"all": slice(0, meta.episodes), "val": slice(0, n_val), "train": slice(n_val, meta.episodes)}[split]
-        frames = f["frames"][episodes]
-        flow = f[target][episodes, meta.frame_gap:]
+        try:
+            frames = f["frames"][episodes]
+            flow = f[target][episodes, meta.frame_gap:]
+        except OSError as error:  # a file that opens but whose data cannot be read (truncated, damaged chunks)
+            raise UserValueError(f"flow dataset {path} is damaged ({one_line(error)}); delete it and "
+                                 f"{REGENERATE}") from None
     g = meta.frame_gap
     prev, cur = frames[:, :-g], frames[:, g:]
     pairs = np.concatenate([prev, cur], axis=2).reshape(-1, 2 * frames.shape[2], *frames.shape[3:])

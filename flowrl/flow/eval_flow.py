@@ -14,6 +14,8 @@ from pathlib import Path
 
 import torch
 
+from flowrl.config_check import check_flow_eval_config
+from flowrl.errors import report_user_errors
 from flowrl.flow.dataset import load_pairs
 from flowrl.flow.train_flow import evaluate
 from flowrl.flow.visualize import save_flow_panel
@@ -54,7 +56,9 @@ def main() -> None:
     from flowrl.config import require_config_dir
 
     @hydra.main(config_path=str(require_config_dir()), config_name="flow_eval", version_base="1.3")
+    @report_user_errors("flowrl-flow-eval")
     def run(cfg) -> None:
+        check_flow_eval_config(cfg)
         metrics = evaluate_checkpoint(cfg.checkpoint, cfg.dataset, cfg.out_dir, cfg.split, cfg.panels, cfg.max_flow)
         print(json.dumps(metrics, indent=2))
 

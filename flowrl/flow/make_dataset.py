@@ -19,7 +19,9 @@ import torch
 from tqdm import tqdm
 
 from flowrl import keys
+from flowrl.config_check import check_flow_data_config
 from flowrl.envs import TASKS, make_env
+from flowrl.errors import RunExistsError, UserValueError, report_user_errors
 from flowrl.flow.dataset import DatasetMeta, DatasetWriter, env_kwargs_json
 from flowrl.flow.losses import flow_metrics
 from flowrl.flow.teachers import classical_teacher
@@ -67,12 +69,15 @@ def generate(out: Path, task: str, teacher: str = "gt", pairs: int = 20_000, fra
              progress: bool = True) -> Path:
     """Writes (or resumes) the dataset ``out``; returns its path. See the module docstring."""
     if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
+        raise UserValueError(f"unknown task {task!r}; expected one of {sorted(TASKS)}")
     if teacher not in TEACHERS:
-        raise ValueError(f"unknown teacher {teacher!r}; expected one of {list(TEACHERS)}")
+        raise UserValueError(f"unknown teacher {teacher!r}; expected one of {list(TEACHERS)}")
+    for name, value in (("pairs", pairs), ("batch", batch)):  # before a .partial file exists
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise UserValueError(f"{name}={value!r} is not valid: expected a positive integer; pass e.g. {name}=8")
     out = Path(out)
     if out.exists() and not overwrite:
-        raise FileExistsError(f"{out} exists; pass overwrite=true to replace it or choose another out=")
+        raise RunExistsError(f"{out} exists; pass overwrite=true to replace it or choose another out=")
     env_kwargs = dataset_env_kwargs(task, env_kwargs)
     cls = TASKS[task]
     frame_gap = cls.DEFAULT_FRAME_GAP if frame_gap is None else int(frame_gap)
@@ -116,7 +121,9 @@ def main() -> None:
     from flowrl.config import require_config_dir
 
     @hydra.main(config_path=str(require_config_dir()), config_name="flow_data", version_base="1.3")
+    @report_user_errors("flowrl-flow-data")
     def run(cfg) -> None:
+        check_flow_data_config(cfg)
         path = generate(Path(cfg.out), cfg.task, cfg.teacher, cfg.pairs, cfg.frame_gap, cfg.seed, cfg.batch,
                         OmegaConf.to_container(cfg.env_kwargs), cfg.overwrite)
         print(f"wrote {path}")

@@ -23,9 +23,12 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from flowrl.config_check import check_flow_train_config
+from flowrl.errors import UserValueError, report_user_errors
 from flowrl.flow.dataset import FlowPairs, load_pairs
 from flowrl.flow.losses import FLOW_LOSS_WEIGHTINGS, flow_loss, flow_metrics
 from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
+from flowrl.run_checkpoint import load_checkpoint
 from flowrl.run_logger import RunLogger
 
 
@@ -89,14 +92,17 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     ``max_flow`` drops the pairs across a teleport from training and validation (``load_pairs``).
     """
     if precision not in PRECISIONS:
-        raise ValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
+        raise UserValueError(f"unknown precision {precision!r}; expected one of {list(PRECISIONS)}")
     if loss_weighting not in FLOW_LOSS_WEIGHTINGS:
-        raise ValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
+        raise UserValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
     bf16 = precision == "bf16"
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     train_data = load_pairs(dataset, expected_task=task, split="train", max_flow=max_flow)
     val_data = load_pairs(dataset, expected_task=task, split="val", max_flow=max_flow)
+    if not 1 <= batch_size <= len(train_data):
+        raise UserValueError(f"batch_size={batch_size} is not valid: expected 1 to the {len(train_data)} training "
+                             f"pairs of {dataset}; pass e.g. batch_size=8")
+    out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     net = TinyFlowNet(train_data.pairs.shape[1], variant=variant)
     memory_format = torch.channels_last if bf16 else torch.contiguous_format
@@ -105,7 +111,7 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     logger = RunLogger(out_dir, "logs", loggers, config=config)
     state_path, step = out_dir / "train_state.pt", 0
     if resume and state_path.exists():
-        state = torch.load(state_path, map_location="cpu", weights_only=True)
+        state = load_checkpoint(state_path)
         net.load_state_dict(state["net"])
         optimizer.load_state_dict(state["optimizer"])
         step = state["step"]
@@ -157,7 +163,9 @@ def main() -> None:
     from flowrl.config import require_config_dir
 
     @hydra.main(config_path=str(require_config_dir()), config_name="flow_train", version_base="1.3")
+    @report_user_errors("flowrl-flow-train")
     def run(cfg) -> None:
+        check_flow_train_config(cfg)
         torch.set_num_threads(cfg.threads)
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,
                         cfg.seed, cfg.val_every, cfg.checkpoint_every, tuple(cfg.loggers), cfg.resume,

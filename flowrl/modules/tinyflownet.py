@@ -16,6 +16,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from flowrl.errors import UserFileNotFoundError, UserValueError, one_line
+
 VARIANTS = ("code", "paper")
 """``code``: the released code's graph; ``paper``: Table S3 as printed (no upsampled flow into the last layer)."""
 
@@ -153,12 +155,6 @@ def flow_net_input(prev_uint8: torch.Tensor, cur_uint8: torch.Tensor) -> torch.T
     return torch.cat([prev_uint8, cur_uint8], dim=-3).float().div_(255.0)
 
 
-def _first_line(error: Exception) -> str:
-    """Errors from torch.load are multi-line; keep ours to one line."""
-    lines = str(error).strip().splitlines()
-    return lines[0] if lines else type(error).__name__
-
-
 class TinyFlowNetCheckpoint(NamedTuple):
     """What ``load_tinyflownet`` returns: the rebuilt net (eval mode) and what was saved with it."""
 
@@ -194,7 +190,7 @@ def save_tinyflownet(path: str | os.PathLike, net: TinyFlowNet, task: str, meta:
     try:  # refuse now what load_tinyflownet (weights_only) would refuse later
         torch.load(io.BytesIO(buffer.getvalue()), weights_only=True)
     except Exception as e:
-        raise ValueError(f"save_tinyflownet meta must contain only plain Python values: {_first_line(e)}") from e
+        raise ValueError(f"save_tinyflownet meta must contain only plain Python values: {one_line(e)}") from e
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_bytes(buffer.getvalue())
@@ -211,25 +207,25 @@ def load_tinyflownet(
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no TinyFlowNet checkpoint at {path}; train one first or fix the path")
+        raise UserFileNotFoundError(f"no TinyFlowNet checkpoint at {path}; train one first or fix the path")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
-        raise ValueError(
-            f"{path} is not a readable TinyFlowNet checkpoint (truncated or corrupted?): {_first_line(e)}"
+        raise UserValueError(
+            f"{path} is not a readable TinyFlowNet checkpoint (truncated or corrupted?): {one_line(e)}"
         ) from e
     if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
-        raise ValueError(f"{path} is not a TinyFlowNet checkpoint written by save_tinyflownet")
+        raise UserValueError(f"{path} is not a TinyFlowNet checkpoint written by save_tinyflownet")
     if payload.get("format_version") != _FORMAT_VERSION:
         version = payload.get("format_version")
-        raise ValueError(f"{path} has checkpoint format {version!r}; this code reads format {_FORMAT_VERSION}")
+        raise UserValueError(f"{path} has checkpoint format {version!r}; this code reads format {_FORMAT_VERSION}")
     task, in_channels = payload["task"], payload["in_channels"]
     if expected_task is not None and task != expected_task:
-        raise ValueError(
+        raise UserValueError(
             f"{path} holds a TinyFlowNet for task {task!r}, not {expected_task!r}; use {expected_task!r}'s checkpoint"
         )
     if expected_in_channels is not None and in_channels != expected_in_channels:
-        raise ValueError(
+        raise UserValueError(
             f"{path} holds a TinyFlowNet for {in_channels} input channels, not {expected_in_channels}; "
             f"use a checkpoint trained on {'2D' if expected_in_channels == 6 else '3D'} pairs"
         )
@@ -237,7 +233,7 @@ def load_tinyflownet(
     try:
         net.load_state_dict(payload["state_dict"])
     except RuntimeError as e:
-        raise ValueError(
-            f"{path} has weights that do not fit TinyFlowNet({in_channels}, {payload['variant']!r}): {_first_line(e)}"
+        raise UserValueError(
+            f"{path} has weights that do not fit TinyFlowNet({in_channels}, {payload['variant']!r}): {one_line(e)}"
         ) from e
     return TinyFlowNetCheckpoint(net.eval(), task, payload["meta"])

@@ -11,6 +11,7 @@ from torch import nn
 from torchrl.data import TensorSpec
 
 from flowrl import keys
+from flowrl.errors import UserFileNotFoundError, UserValueError
 from flowrl.modules.tinyflownet import load_tinyflownet
 from flowrl.transforms import functional as F
 from flowrl.transforms._previous_frame import PreviousFrameTransform
@@ -46,14 +47,16 @@ def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None 
         checkpoint = Path(CHECKPOINT_DIR) / f"{SAME_IMAGES_AS.get(task, task)}.pt"
         if not checkpoint.is_file():
             available = shipped_flow_checkpoints()
-            raise FileNotFoundError(f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing); available: "
-                                    f"{available or 'none'}; train one and pass checkpoint=PATH")
+            raise UserFileNotFoundError(
+                f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing; shipped: {available or 'none'}); "
+                f"train one (flowrl-flow-data task={task} && flowrl-flow-train task={task}) and pass it to "
+                f"flowrl-train as +input.transforms.0.checkpoint=outputs/flow/{task}/tinyflownet.pt")
     if task not in SAME_IMAGES_AS:
         return load_tinyflownet(checkpoint, expected_task=task, expected_in_channels=in_channels).net
     # A net trained on this task or on the task whose images these are is the right one
     loaded = load_tinyflownet(checkpoint, expected_in_channels=in_channels)
     if loaded.task not in (task, SAME_IMAGES_AS[task]):
-        raise ValueError(f"{checkpoint} holds a TinyFlowNet for task {loaded.task!r}, not {task!r} (or "
+        raise UserValueError(f"{checkpoint} holds a TinyFlowNet for task {loaded.task!r}, not {task!r} (or "
                          f"{SAME_IMAGES_AS[task]!r}, whose images it shares); use one trained for those")
     return loaded.net
 
