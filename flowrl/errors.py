@@ -40,6 +40,19 @@ def one_line(error: BaseException) -> str:
     return lines[0] if lines else type(error).__name__
 
 
+def torch_load_reason(error: BaseException) -> str:
+    """Why ``torch.load(..., weights_only=True)`` failed, in one line.
+
+    For a file that is not a checkpoint torch's first line advises ``weights_only=False`` (running arbitrary
+    code from the file), which is wrong advice for a damaged file; the unpickler's own reason follows later.
+    """
+    text = str(error)
+    if "Weights only load failed" in text and "WeightsUnpickler error:" in text:
+        detail = text.split("WeightsUnpickler error:", 1)[1].strip().splitlines()
+        return f"not a torch checkpoint ({detail[0] if detail else 'unpickling failed'})"
+    return one_line(error)
+
+
 def find_user_error(error: BaseException) -> FlowrlUserError | None:
     """``error`` or the first of its causes that is a user error (Hydra's ``instantiate`` wraps what it calls)."""
     seen = set()

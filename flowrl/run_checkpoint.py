@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from flowrl.errors import UserValueError, one_line
+from flowrl.errors import UserValueError, torch_load_reason
 
 log = logging.getLogger(__name__)
 
@@ -36,6 +36,8 @@ IDENTITY_KEYS = ("env", "input", "model.perception", "ppo.num_envs", "ppo.steps_
 """Config keys a resume may not change: they define the experiment, the agent's shapes or the curves' x-axis."""
 AGENT_KEYS = ("env", "input", "model.perception")
 """The identity keys that decide which agent a checkpoint holds (all ``flowrl-eval`` needs to match)."""
+HEADLINE_KEYS = ("env.name", "input.name", "model.perception")
+"""The identity keys a mismatch message names first (a new input also changes its transforms and image keys)."""
 OPTIMIZER_SETTINGS = {"ppo.lr": "lr", "ppo.adam_eps": "eps"}
 """Config keys stored in the optimiser's param groups: a resume sets them after loading the optimiser state."""
 
@@ -89,8 +91,8 @@ def load_checkpoint(path: Path) -> dict:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
-        raise UserValueError(f"{path} is not a readable checkpoint (truncated or corrupted?): {one_line(e)}; delete "
-                             f"it to start the run afresh, or restore a copy") from e
+        raise UserValueError(f"{path} is not a readable checkpoint (truncated or corrupted?): "
+                             f"{torch_load_reason(e)}; delete it to start the run afresh, or restore a copy") from e
 
 
 def saved_identity(state: dict, run_dir: Path, keys: Sequence[str] = IDENTITY_KEYS) -> dict[str, object] | None:
@@ -111,7 +113,8 @@ def check_identity(found: dict[str, object] | None, wanted: dict[str, object], m
     identities ``found`` and ``wanted`` agree; ``found=None`` (nothing recorded) passes."""
     if found is None:
         return
-    differ = [k for k in sorted(set(found) | set(wanted)) if found.get(k, "<unset>") != wanted.get(k, "<unset>")]
+    differ = sorted((k for k in set(found) | set(wanted) if found.get(k, "<unset>") != wanted.get(k, "<unset>")),
+                    key=lambda k: (k not in HEADLINE_KEYS, k))  # the names a user recognises first
     if differ:
         shown = "; ".join(f"{k}: {found.get(k, '<unset>')!r} ({found_as}) vs {wanted.get(k, '<unset>')!r} "
                           f"({wanted_as})" for k in differ[:3])

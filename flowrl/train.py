@@ -32,7 +32,7 @@ from flowrl.modules.trunk import resolve_precision
 from flowrl.ppo_loss import make_gae, make_ppo_loss
 from flowrl.rollout_gae import RolloutValueGAE, collection_policy
 from flowrl.config_check import check_train_config
-from flowrl.errors import RunExistsError, report_user_errors
+from flowrl.errors import FlowrlUserError, RunExistsError, report_user_errors
 from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_identity, flat_settings, identity,
                                    load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
                                    write_run_config)
@@ -49,8 +49,8 @@ every task clips or penalises actions beyond their bounds, so such a policy only
 diverged ``ppo.lr=1.0`` run's return of -1.2e7 came from it), while a healthy policy stays within a few bounds."""
 
 
-class TrainingDivergedError(RuntimeError):
-    pass
+class TrainingDivergedError(FlowrlUserError, RuntimeError):
+    """The run stopped because its agent diverged; the message says which checkpoint (if any) is kept."""
 
 
 def build_env(cfg: DictConfig, num_envs: int, seed: int) -> TransformedEnv:

@@ -100,3 +100,62 @@ def test_a_second_run_in_the_same_directory_must_resume(compose_train, tmp_path)
     done = compose_train("env=chaser2d", "input=image", *TINY, "resume=true")
     assert train_module.train(done, tmp_path, progress=False) == {}
     assert [s for s, _ in RunLogger(tmp_path, "logs").read_scalar("loss/loss_critic")] == [64, 128]
+
+
+def test_a_non_finite_loss_before_the_first_checkpoint_says_there_is_none(compose_train, tmp_path, monkeypatch):
+    real = train_module.make_ppo_loss
+
+    def poisoned(*args, **kwargs):
+        loss = real(*args, **kwargs)
+        forward = loss.forward
+        loss.forward = lambda td: forward(td).set("loss_critic", torch.tensor(float("inf")))
+        return loss
+
+    monkeypatch.setattr(train_module, "make_ppo_loss", poisoned)
+    with pytest.raises(train_module.TrainingDivergedError, match="PPO loss is inf at frame 0; no checkpoint yet"):
+        train_module.train(compose_train("env=chaser2d", "input=image", *TINY), tmp_path, progress=False)
+    assert not (tmp_path / "checkpoint.pt").exists()
+
+
+def test_a_far_too_high_lr_stops_the_run_although_everything_stays_finite(compose_train, tmp_path):
+    # ppo.lr=1.0 used to finish with rc 0 and a return of -1.2e7: the policy's mean action grew to ~100x its
+    # bounds with a finite loss. The check after each update stops it before a checkpoint saves it.
+    cfg = compose_train("env=chaser2d", "input=image", "ppo.num_envs=4", "ppo.steps_per_env=64", "total_frames=1024",
+                        "eval.episodes=0", "checkpoint_every_frames=256", "ppo.lr=1.0")
+    with pytest.raises(train_module.TrainingDivergedError, match="the policy diverged") as error:
+        train_module.train(cfg, tmp_path, progress=False)
+    message, checkpoint = str(error.value), tmp_path / "checkpoint.pt"
+    frames = int(message.split(" at frame ")[1].split(";")[0])
+    if checkpoint.exists():  # checkpoints every update: the one on disk is from just before the diverged update
+        assert torch.load(checkpoint, weights_only=True)["frames"] == frames and f"(frame {frames}) is kept" in message
+    else:
+        assert frames == 0 and "no checkpoint yet" in message
+
+
+def test_a_policy_far_beyond_its_bounds_stops_a_resumed_run_with_its_checkpoint_kept(compose_train, tmp_path):
+    train_module.train(compose_train("env=chaser2d", "input=image", *TINY[:2], "total_frames=64", "eval.episodes=0",
+                                     "checkpoint_every_frames=64"), tmp_path, progress=False)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    bias = next(k for k, v in state["actor"].items() if k.endswith(".bias") and v.shape == (2,))  # the mean head
+    state["actor"][bias] = torch.full((2,), 1e4)  # finite, and 10^4 times the action bounds
+    torch.save(state, tmp_path / "checkpoint.pt")
+    cfg = compose_train("env=chaser2d", "input=image", *TINY[:2], "total_frames=128", "eval.episodes=0",
+                        "checkpoint_every_frames=64", "resume=true")
+    with pytest.raises(train_module.TrainingDivergedError,
+                       match=r"the policy diverged \(mean \|action mean\| 1e\+04.* at frame 64; the last good "
+                             r"checkpoint .* \(frame 64\) is kept"):
+        train_module.train(cfg, tmp_path, progress=False)
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=True)["frames"] == 64
+
+
+def test_a_non_finite_parameter_after_an_update_stops_the_run(compose_train, tmp_path):
+    cfg = compose_train("env=chaser2d", "input=image", *TINY)
+    env = train_module.build_env(cfg, 2, 0)
+    agent = train_module.build_agent(cfg, env)
+    batch = env.rollout(4, agent.actor)
+    params = list(agent.actor.parameters())
+    train_module.check_update(agent, params, batch, 1.0, 32, tmp_path / "checkpoint.pt")  # a healthy agent passes
+    with torch.no_grad():
+        params[0].view(-1)[0] = float("nan")
+    with pytest.raises(train_module.TrainingDivergedError, match="a parameter of the agent is non-finite .* frame 32"):
+        train_module.check_update(agent, params, batch, 1.0, 32, tmp_path / "checkpoint.pt")

@@ -15,6 +15,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from flowrl import keys
+from flowrl.errors import FlowrlUserError
 from flowrl.envs import _render
 from flowrl.envs._raster2d import Raster2dRenderer
 from flowrl.envs._render import CameraRenderer
@@ -30,7 +31,7 @@ UNSTABLE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.m
 counters start at 0 on every reset, so any count after a step means that step (or an ignored earlier error)."""
 
 
-class NonFiniteActionError(ValueError):
+class NonFiniteActionError(FlowrlUserError, ValueError):
     """An action with a NaN or infinite component reached the env; nothing was simulated."""
 
 

@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from flowrl.config_check import check_flow_train_config
-from flowrl.errors import UserValueError, report_user_errors
+from flowrl.errors import FlowrlUserError, UserValueError, report_user_errors
 from flowrl.flow.dataset import FlowPairs, load_pairs
 from flowrl.flow.losses import FLOW_LOSS_WEIGHTINGS, flow_loss, flow_metrics
 from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
@@ -48,8 +48,8 @@ class FlowSchedule:
         return self.lr * 0.5 ** math.ceil((step - self.first_halving) / self.halving_every)
 
 
-class NonFiniteLossError(RuntimeError):
-    pass
+class NonFiniteLossError(FlowrlUserError, RuntimeError):
+    """Training stopped on a non-finite loss; the last good checkpoint is kept."""
 
 
 def batch_indices(n: int, batch_size: int, step: int, seed: int) -> torch.Tensor:

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from flowrl.errors import UserFileNotFoundError, UserValueError, one_line
+from flowrl.errors import UserFileNotFoundError, UserValueError, one_line, torch_load_reason
 
 VARIANTS = ("code", "paper")
 """``code``: the released code's graph; ``paper``: Table S3 as printed (no upsampled flow into the last layer)."""
@@ -212,7 +212,7 @@ def load_tinyflownet(
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:
         raise UserValueError(
-            f"{path} is not a readable TinyFlowNet checkpoint (truncated or corrupted?): {one_line(e)}"
+            f"{path} is not a readable TinyFlowNet checkpoint (truncated or corrupted?): {torch_load_reason(e)}"
         ) from e
     if not isinstance(payload, dict) or payload.get("format") != _FORMAT:
         raise UserValueError(f"{path} is not a TinyFlowNet checkpoint written by save_tinyflownet")
