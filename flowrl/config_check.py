@@ -108,7 +108,8 @@ def _train_rules() -> dict[str, Rule]:
     return {
         "env.name": one_of(*TASKS), "env.frame_gap": positive_int(1), "input.name": text("diff"),
         "model.perception": one_of(*PERCEPTIONS), "model.precision": one_of("auto", "float32", "bf16"),
-        "seed": any_int(0), "device": text("cpu"), "threads": positive_int(1), "gl_threads": optional(non_negative_int(0)),
+        "seed": any_int(0), "device": text("cpu"), "threads": positive_int(1),
+        "gl_threads": optional(non_negative_int(0)),
         "total_frames": positive_int(4096), "checkpoint_every_frames": positive_int(100000), "resume": boolean(True),
         "run_name": text("chaser2d-diff-s0"),
         "eval.every_frames": positive_int(500000), "eval.episodes": non_negative_int(4), "eval.video": boolean(True),
@@ -129,13 +130,13 @@ def check_train_config(cfg: DictConfig) -> None:
 
 
 def check_eval_config(cfg: DictConfig) -> None:
-    check_config(cfg, {"run_dir": text("outputs/train/chaser2d-diff-s0"), "episodes": positive_int(32),
-                       "seed": any_int(2000003), "policies": subset_of("agent", "agent_sampled", "uniform", "untrained"),
-                       "threads": positive_int(1), "gl_threads": optional(non_negative_int(0)),
-                       "out": text("eval.json")})
-    if cfg.episodes < 2:
-        raise UserValueError(f"episodes={cfg.episodes}: flowrl-eval needs episodes >= 2 for a standard error; "
-                             f"pass e.g. episodes=32")
+    from flowrl.evaluate import POLICIES
+
+    check_config(cfg, {"run_dir": text("outputs/train/chaser2d-diff-s0"),
+                       "episodes": Rule(lambda v: _is_int(v) and v >= 2, "an integer >= 2 (for a standard error)",
+                                        "32"),
+                       "seed": any_int(2000003), "policies": subset_of(*POLICIES), "threads": positive_int(1),
+                       "gl_threads": optional(non_negative_int(0)), "out": text("eval.json")})
 
 
 def check_flow_data_config(cfg: DictConfig) -> None:

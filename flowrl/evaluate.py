@@ -38,7 +38,8 @@ from flowrl import keys
 from flowrl.config_check import check_eval_config
 from flowrl.errors import UserFileNotFoundError, UserValueError, report_user_errors
 from flowrl.plotting.runs import CONFIG
-from flowrl.run_checkpoint import AGENT_KEYS, check_identity, identity, load_agent_state, load_checkpoint, saved_identity
+from flowrl.run_checkpoint import (AGENT_KEYS, check_identity, identity, load_agent_state, load_checkpoint,
+                                   saved_identity)
 from flowrl.train import add_agent_transforms, build_agent, build_env
 from flowrl.train_env import transform_of
 from flowrl.transforms import ReturnScalingTransform, StateNormTransform

@@ -5,7 +5,8 @@ env of ``ppo.num_envs`` instances, ``GAE`` once per rollout, ``ClipPPOLoss`` ove
 shuffled minibatches (whole env rows for the LSTM agent), Adam with a global gradient-norm clip. Every
 ``checkpoint_every_frames`` the run saves ``checkpoint.pt`` (agent, optimiser, normaliser statistics, frame count,
 RNG state); ``resume=true`` continues from it with the CSV curves trimmed to the checkpoint, so they go on without
-gaps or duplicates. A non-finite loss stops the run with a clear message and the last good checkpoint kept.
+gaps or duplicates, and refuses a config that is another run (``flowrl.run_checkpoint``). A non-finite loss, gradient
+or parameter, or a policy far beyond its action bounds, stops the run before that update is checkpointed.
 
 Example:
     flowrl-train env=chaser2d input=diff debug=cpu

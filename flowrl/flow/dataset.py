@@ -47,7 +47,8 @@ class DatasetMeta:
     def from_attrs(cls, path: Path, attrs) -> DatasetMeta:
         missing = [f.name for f in dataclasses.fields(cls) if f.name not in attrs]
         if missing:
-            raise UserValueError(f"flow dataset {path} lacks metadata {missing}; it was not written by flowrl: {REGENERATE}")
+            raise UserValueError(f"flow dataset {path} lacks metadata {missing}; it was not written by flowrl: "
+                                 f"{REGENERATE}")
         values = {f.name: attrs[f.name] for f in dataclasses.fields(cls)}
         meta = cls(**{k: (v.item() if isinstance(v, np.generic) else v) for k, v in values.items()})
         if meta.version != FORMAT_VERSION:

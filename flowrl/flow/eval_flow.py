@@ -29,9 +29,9 @@ def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: st
     ``max_flow`` leaves out the pairs across a teleport, as training does (``load_pairs``).
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     data = load_pairs(dataset, split=split, max_flow=max_flow)
     net, task, _ = load_tinyflownet(checkpoint, expected_task=data.meta.task, expected_in_channels=data.pairs.shape[1])
+    out_dir.mkdir(parents=True, exist_ok=True)  # only once both inputs loaded: a refused command leaves nothing
     metrics = {"task": task, "split": split, "pairs": len(data), "dropped_pairs": data.dropped, "max_flow": max_flow,
                **evaluate(net, data)}
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))

@@ -48,7 +48,8 @@ def load_flow_net(task: str | None = None, checkpoint: str | os.PathLike | None 
         if not checkpoint.is_file():
             available = shipped_flow_checkpoints()
             raise UserFileNotFoundError(
-                f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing; shipped: {available or 'none'}); "
+                f"no shipped TinyFlowNet for task {task!r} ({checkpoint} is missing; available: "
+                f"{available or 'none'}); "
                 f"train one (flowrl-flow-data task={task} && flowrl-flow-train task={task}) and pass it to "
                 f"flowrl-train as +input.transforms.0.checkpoint=outputs/flow/{task}/tinyflownet.pt")
     if task not in SAME_IMAGES_AS:

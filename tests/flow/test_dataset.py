@@ -154,3 +154,43 @@ def test_3d_datasets_hold_the_arm_still_under_random_actions(task):
         grip.append(td[keys.STATE][:, :3].clone())
     moved = (torch.stack(grip) - grip[0]).abs().max().item()
     assert moved < 1e-3, f"the grip site moved {moved:.4f} m under a flow-dataset rollout"
+
+
+def test_a_half_written_file_is_refused_by_name(tmp_path, fast, monkeypatch):
+    calls = []
+
+    def dies_on_second_batch(*args):
+        calls.append(args)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return fake_rollout(*args)
+
+    monkeypatch.setattr(make_dataset, "rollout_batch", dies_on_second_batch)
+    out = tmp_path / "d.h5"
+    with pytest.raises(KeyboardInterrupt):
+        make_dataset.generate(out, "chaser2d", pairs=8 * 250, batch=2, progress=False)
+    partial = partial_path(out)
+    with pytest.raises(ValueError, match=f"{partial} is an unfinished flow dataset .* rerunning the same"):
+        load_pairs(partial)
+    renamed = tmp_path / "renamed.h5"  # the .partial moved by hand: its 6 unwritten episodes would read as zeros
+    partial.rename(renamed)
+    with pytest.raises(ValueError, match="holds 2 of its 8 episodes"):
+        load_pairs(renamed)
+
+
+def test_bad_sizes_are_refused_before_a_partial_file_exists(tmp_path, fast):
+    for kwargs, name in ((dict(pairs=0), "pairs=0"), (dict(pairs=250, batch=0), "batch=0")):
+        with pytest.raises(ValueError, match=f"{name} is not valid: expected a positive integer"):
+            make_dataset.generate(tmp_path / "d.h5", "chaser2d", progress=False, **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_damaged_data_in_a_file_that_opens_names_the_file(tmp_path, fast):
+    path = make_dataset.generate(tmp_path / "d.h5", "chaser2d", pairs=250, progress=False)
+    with h5py.File(path) as f:  # where the first frame's compressed chunk lives
+        offset = f["frames"].id.get_chunk_info(0).byte_offset
+    raw = bytearray(path.read_bytes())
+    raw[offset:offset + 64] = b"\xff" * 64
+    path.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match=f"flow dataset {path} is damaged"):
+        load_pairs(path)

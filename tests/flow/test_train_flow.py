@@ -96,3 +96,14 @@ def test_eval_reports_the_metrics_of_the_checkpoint_and_draws_panels(tmp_path):
     save_tinyflownet(tmp_path / "other.pt", TinyFlowNet(6), "catcher2d")
     with pytest.raises(ValueError, match="TinyFlowNet for task 'catcher2d', not 'chaser2d'"):
         evaluate_checkpoint(tmp_path / "other.pt", data, tmp_path / "eval2")
+
+
+def test_a_garbage_train_state_and_a_batch_larger_than_the_data_are_one_line_errors(tmp_path):
+    data = square_dataset(tmp_path / "d.h5")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "train_state.pt").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match=r"train_state.pt is not a readable checkpoint .*: not a torch checkpoint"):
+        train("chaser2d", data, tmp_path / "run", FlowSchedule(steps=1), progress=False)
+    with pytest.raises(ValueError, match=r"batch_size=100 is not valid: expected 1 to the 18 training pairs"):
+        train("chaser2d", data, tmp_path / "other", FlowSchedule(steps=1), batch_size=100, progress=False)
+    assert not (tmp_path / "other").exists()
