@@ -43,12 +43,12 @@ OPTIMIZER_SETTINGS = {"ppo.lr": "lr", "ppo.adam_eps": "eps"}
 
 
 def _flat(node, prefix: str) -> dict[str, object]:
-    """``{"env.name": "chaser2d", "env.kwargs.renderer": ...}``: a resolved config subtree as dotted leaves."""
-    if isinstance(node, dict):
+    """``{"env.name": "chaser2d", "input.transforms.0._target_": ...}``: a resolved subtree as dotted leaves."""
+    if isinstance(node, (dict, list)) and node:
         items = {}
-        for key, value in node.items():
+        for key, value in (node.items() if isinstance(node, dict) else enumerate(node)):
             items |= _flat(value, f"{prefix}.{key}")
-        return items or {prefix: {}}
+        return items
     return {prefix: node}
 
 
@@ -110,14 +110,17 @@ def saved_identity(state: dict, run_dir: Path, keys: Sequence[str] = IDENTITY_KE
 def check_identity(found: dict[str, object] | None, wanted: dict[str, object], mismatch: str, found_as: str,
                    wanted_as: str, fix: str) -> None:
     """Raises ``UserValueError`` (``mismatch``, then each differing key with both sides, then ``fix``) unless the
-    identities ``found`` and ``wanted`` agree; ``found=None`` (nothing recorded) passes."""
+    identities ``found`` and ``wanted`` agree; ``found=None`` (nothing recorded) passes.
+
+    Only the keys both sides have are compared: an option that flowrl added (or dropped) since the checkpoint was
+    written is not a change of the run, and a different input or task always shows in its name.
+    """
     if found is None:
         return
-    differ = sorted((k for k in set(found) | set(wanted) if found.get(k, "<unset>") != wanted.get(k, "<unset>")),
+    differ = sorted((k for k in set(found) & set(wanted) if found[k] != wanted[k]),
                     key=lambda k: (k not in HEADLINE_KEYS, k))  # the names a user recognises first
     if differ:
-        shown = "; ".join(f"{k}: {found.get(k, '<unset>')!r} ({found_as}) vs {wanted.get(k, '<unset>')!r} "
-                          f"({wanted_as})" for k in differ[:3])
+        shown = "; ".join(f"{k}: {found[k]!r} ({found_as}) vs {wanted[k]!r} ({wanted_as})" for k in differ[:3])
         more = f" and {len(differ) - 3} more" if len(differ) > 3 else ""
         raise UserValueError(f"{mismatch} — {shown}{more}; {fix}")
 

@@ -28,12 +28,12 @@ from torchrl.modules import set_recurrent_mode
 from tqdm import tqdm
 
 from flowrl import keys
+from flowrl.config_check import check_train_config
+from flowrl.errors import FlowrlUserError, RunExistsError, report_user_errors
 from flowrl.modules.actor_critic import ActorCritic, make_actor_critic, recurrent_env_transforms
 from flowrl.modules.trunk import resolve_precision
 from flowrl.ppo_loss import make_gae, make_ppo_loss
 from flowrl.rollout_gae import RolloutValueGAE, collection_policy
-from flowrl.config_check import check_train_config
-from flowrl.errors import FlowrlUserError, RunExistsError, report_user_errors
 from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_identity, flat_settings, identity,
                                    load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
                                    write_run_config)
@@ -46,8 +46,9 @@ from flowrl.video import save_eval_video
 
 DIVERGED_ACTION_SCALE = 100.0
 """How many times the action bounds the policy's mean action or std may reach before the run counts as diverged:
-every task clips or penalises actions beyond their bounds, so such a policy only collects control penalties (the
-diverged ``ppo.lr=1.0`` run's return of -1.2e7 came from it), while a healthy policy stays within a few bounds."""
+every task clips or penalises actions beyond their bounds, so such a policy only collects control penalties, while a
+healthy one stays within a few bounds (``flowrl-train env=chaser2d input=image debug=cpu ppo.lr=1.0`` reaches a mean
+action of 164 by frame 256, with a finite loss)."""
 
 
 class TrainingDivergedError(FlowrlUserError, RuntimeError):
@@ -169,7 +170,8 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
                           total_frames=max(cfg.total_frames - frames, frames_per_batch),
                           auto_register_policy_transforms=False)  # add_agent_transforms did it already
     bar = tqdm(total=cfg.total_frames, initial=frames, desc=cfg.run_name, unit="frame", disable=not progress)
-    action_bound = float(env.action_spec.space.high.abs().max().maximum(env.action_spec.space.low.abs().max()))
+    bounds = env.action_spec.space
+    action_bound = float(torch.maximum(bounds.low.abs(), bounds.high.abs()).max())
     metrics: dict[str, float] = {}
     started = time.perf_counter()
     for data in collector:

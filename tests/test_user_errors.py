@@ -154,3 +154,20 @@ def test_the_missing_tinyflownet_message_gives_an_override_that_works(compose_tr
     key = override.split("=")[0]
     env = train_module.build_env(compose_train("env=catcher2d", "input=flow", f"{key}={tmp_path / 'net.pt'}"), 1, 0)
     assert env.reset()["flow_image"].shape[-3:] == (5, 84, 84)
+
+
+def test_every_shipped_preset_passes_the_checks(compose_train):
+    from hydra import compose, initialize_config_dir
+
+    from flowrl import config_check
+    from flowrl.config import CONFIG_DIR
+
+    for experiment in sorted(p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")):
+        config_check.check_train_config(compose_train(f"experiment={experiment}"))
+    checks = {"eval": (config_check.check_eval_config, ["run_dir=outputs/train/x"]),
+              "flow_data": (config_check.check_flow_data_config, []),
+              "flow_train": (config_check.check_flow_train_config, ["schedule=cpu"]),
+              "flow_eval": (config_check.check_flow_eval_config, [])}
+    for name, (check, overrides) in checks.items():
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+            check(compose(name, overrides=overrides))
