@@ -1,5 +1,8 @@
 """Shared test fixtures: compose flowrl's real Hydra configs, shrunk for a 2-core CPU."""
 
+import logging
+import sys
+
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -25,3 +28,29 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture
+def command(monkeypatch, capsys):
+    """Returns ``f(main, *args)``: runs an entry point in this process; returns its exit status and stderr.
+
+    Hydra configures logging for its job; the root logger is restored afterwards so later tests see pytest's.
+    """
+    from hydra.core.global_hydra import GlobalHydra
+
+    def run(main, *args):
+        monkeypatch.setattr(sys, "argv", ["flowrl", *args])
+        capsys.readouterr()
+        root = logging.getLogger()
+        handlers, level = root.handlers[:], root.level
+        try:
+            main()
+            code = 0
+        except SystemExit as exit_info:
+            code = exit_info.code
+        finally:
+            GlobalHydra.instance().clear()
+            root.handlers[:], root.level = handlers, level
+        return code, capsys.readouterr().err
+
+    return run

@@ -3,8 +3,6 @@ resume applies what may change (and logs it) and refuses the rest, older checkpo
 
 import hashlib
 import logging
-import subprocess
-import sys
 
 import pytest
 import torch
@@ -58,15 +56,13 @@ def run_copy(chaser_image_run, tmp_path):
     return shutil.copytree(chaser_image_run, tmp_path / "run")
 
 
-def test_a_refused_launch_leaves_every_file_of_the_run_byte_identical(run_copy):
+def test_a_refused_launch_leaves_every_file_of_the_run_byte_identical(run_copy, command):
     before = file_hashes(run_copy)
     for extra in (["env=catcher2d"], ["env=catcher2d", "resume=true"]):
-        out = subprocess.run([sys.executable, "-m", "flowrl.train", *tiny(), "input=image", *extra,
-                              f"hydra.run.dir={run_copy}"], capture_output=True, text=True, timeout=300)
-        assert out.returncode == 2, out.stderr[-2000:]
-        assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+        code, err = command(train_module.main, *tiny(), "input=image", *extra, f"hydra.run.dir={run_copy}")
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
         assert file_hashes(run_copy) == before
-    assert "env.name: 'chaser2d' (the run) vs 'catcher2d' (this launch)" in out.stderr
+    assert "env.name: 'chaser2d' (the run) vs 'catcher2d' (this launch)" in err
     cfg, _ = load_run(run_copy)  # flowrl-eval still sees the run's own task
     assert cfg.env.name == "chaser2d"
 
@@ -125,8 +121,8 @@ def test_an_old_format_checkpoint_still_resumes_and_evaluates(run_copy, compose_
     more = compose_train("env=chaser2d", "input=image", *tiny(total_frames=192), "resume=true")
     with caplog.at_level(logging.WARNING, logger="flowrl.run_checkpoint"):
         train_module.train(more, run_copy, progress=False)
-    assert [r.getMessage().count("\n") for r in caplog.records] == [0]
-    assert "accepted unchecked" in caplog.records[0].getMessage()
+    warnings = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+    assert len(warnings) == 1 and "\n" not in warnings[0] and "accepted unchecked" in warnings[0]
     assert curve_steps(run_copy) == [64, 128, 192]
 
 

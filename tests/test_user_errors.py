@@ -43,26 +43,6 @@ def assert_one_line(out, expected):
     assert len(lines) == 1 and expected in lines[0], out.stderr[-2000:]
 
 
-@pytest.fixture
-def command(monkeypatch, capsys):
-    """Returns ``f(main, *args)``: runs an entry point in this process; returns its exit status and stderr."""
-    from hydra.core.global_hydra import GlobalHydra
-
-    def run(main, *args):
-        monkeypatch.setattr(sys, "argv", ["flowrl", *args])
-        capsys.readouterr()
-        try:
-            main()
-            code = 0
-        except SystemExit as exit_info:
-            code = exit_info.code
-        finally:
-            GlobalHydra.instance().clear()
-        return code, capsys.readouterr().err
-
-    return run
-
-
 def test_flowrl_train_refuses_a_bad_value_before_any_directory_exists(tmp_path):
     run_dir = tmp_path / "run"
     out = run_command("flowrl.train", "ppo.steps_per_env=0", f"hydra.run.dir={run_dir}")

@@ -25,10 +25,10 @@ RENDERERS = ("auto", "mujoco", "raster")
 """Values of the ``renderer`` kwarg."""
 HIGH_RES_SIZE = 512
 """Side of the high-resolution renders (the authors' ``add_high_res_output``, spec/envs.md §8)."""
-UNSTABLE_WARNINGS = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                      mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)]
-"""MuJoCo's instability warnings: it has reset the instance's state (or zeroed its controls) mid-episode. Their
-counters start at 0 on every reset, so any count after a step means that step (or an ignored earlier error)."""
+UNSTABLE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
+"""MuJoCo's instability warnings (bad qpos, qvel, qacc, ctrl: consecutive in ``mjtWarning``): it has reset the
+instance's state (or zeroed its controls) mid-episode. Their counters start at 0 on every reset, so any count after
+a step means that step (or an ignored earlier error)."""
 
 
 class NonFiniteActionError(FlowrlUserError, ValueError):
@@ -127,6 +127,9 @@ class FlowMujocoEnv(EnvBase):
         self.num_envs, self.frame_gap, self.render_size = num_envs, frame_gap, render_size
         self.model = self._load_model()
         self.physics = [mujoco.MjData(self.model) for _ in range(num_envs)]
+        # Live views of each instance's warning counters (numpy views of MjData: reading one is ~10x cheaper than
+        # going through data.warning every step)
+        self._warning_counts = [data.warning.number for data in self.physics]
         if use_raster:
             self._renderer = Raster2dRenderer(self.model, render_size, quality, self._paint_background)
         else:
@@ -226,7 +229,7 @@ class FlowMujocoEnv(EnvBase):
         terminated = np.zeros(self.num_envs, dtype=bool)
         for i in range(self.num_envs):
             outcome = self._advance(i, actions[i])
-            if self.physics[i].warning.number[UNSTABLE_WARNINGS].any():  # ~2 us: all counters in one read
+            if self._warning_counts[i][UNSTABLE_WARNINGS].any():
                 self._raise_instability(i)
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
         self._render_instances(np.arange(self.num_envs), self._render_order)
@@ -252,8 +255,8 @@ class FlowMujocoEnv(EnvBase):
             raise ValueError(f"{type(self).__name__} takes actions of shape {list(expected)} (num_envs, action "
                              f"components), got {list(action.shape)}; pass {self.ACTION_DIM} components per instance")
         actions = action.detach().cpu().numpy().astype(np.float64)
-        bad = np.flatnonzero(~np.isfinite(actions).all(-1))
-        if len(bad):
+        if not np.isfinite(actions).all():
+            bad = np.flatnonzero(~np.isfinite(actions).all(-1))
             raise NonFiniteActionError(
                 f"non-finite action (NaN or inf) for env instance(s) {bad.tolist()} at episode step(s) "
                 f"{self._steps[bad].tolist()}, e.g. {actions[bad[0]].tolist()}; nothing was simulated: the policy "
@@ -269,8 +272,9 @@ class FlowMujocoEnv(EnvBase):
         return reset.reshape(self.num_envs).cpu().numpy()
 
     def _raise_instability(self, i: int) -> None:
-        counts = self.physics[i].warning.number
-        raised = [mujoco.mjtWarning(w).name for w in UNSTABLE_WARNINGS if counts[w]]
+        counts = self._warning_counts[i]
+        raised = [mujoco.mjtWarning(w).name for w in range(UNSTABLE_WARNINGS.start, UNSTABLE_WARNINGS.stop)
+                  if counts[w]]
         raise PhysicsInstabilityError(
             f"MuJoCo's simulation of env instance {i} became unstable at episode step {int(self._steps[i])} "
             f"({', '.join(raised)}) and reset its physics; the episode is corrupted: reset the env, and check "
