@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from flowrl.config_check import check_flow_eval_config
+from flowrl.errors import report_user_errors
 from flowrl.flow.dataset import load_pairs
 from flowrl.flow.train_flow import evaluate, predict_flow
 from flowrl.flow.visualize import save_flow_panel
@@ -28,10 +30,10 @@ def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: st
     units), so the metrics are those of the flow an agent gets; ``metrics["precision"]`` says what ran and why.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     data = load_pairs(dataset, split=split, max_flow=max_flow)
     net, task, _ = load_tinyflownet(checkpoint, expected_task=data.meta.task, expected_in_channels=data.pairs.shape[1])
     precision, why = precision_choice(precision)
+    out_dir.mkdir(parents=True, exist_ok=True)  # only once both inputs loaded: a refused command leaves nothing
     metrics = {"task": task, "split": split, "pairs": len(data), "dropped_pairs": data.dropped, "max_flow": max_flow,
                "precision": precision, "precision_reason": why, **evaluate(net, data, precision=precision)}
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
@@ -55,7 +57,9 @@ def main() -> None:
     from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_eval", version_base="1.3")
+    @report_user_errors("flowrl-flow-eval")
     def run(cfg) -> None:
+        check_flow_eval_config(cfg)
         metrics = evaluate_checkpoint(cfg.checkpoint, cfg.dataset, cfg.out_dir, cfg.split, cfg.panels, cfg.max_flow,
                                       cfg.precision)
         print(json.dumps(metrics, indent=2))

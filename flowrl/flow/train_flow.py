@@ -23,10 +23,13 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from flowrl.config_check import check_flow_train_config
+from flowrl.errors import FlowrlUserError, UserValueError, report_user_errors
 from flowrl.flow.dataset import FlowPairs, load_pairs
 from flowrl.flow.losses import FLOW_LOSS_WEIGHTINGS, flow_loss, flow_metrics
 from flowrl.modules.precision import autocast, memory_format, resolve_precision
 from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
+from flowrl.run_checkpoint import load_checkpoint
 from flowrl.run_logger import RunLogger
 
 
@@ -46,8 +49,8 @@ class FlowSchedule:
         return self.lr * 0.5 ** math.ceil((step - self.first_halving) / self.halving_every)
 
 
-class NonFiniteLossError(RuntimeError):
-    pass
+class NonFiniteLossError(FlowrlUserError, RuntimeError):
+    """Training stopped on a non-finite loss; the last good checkpoint is kept."""
 
 
 def batch_indices(n: int, batch_size: int, step: int, seed: int) -> torch.Tensor:
@@ -101,11 +104,14 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     """
     precision = resolve_precision(precision)
     if loss_weighting not in FLOW_LOSS_WEIGHTINGS:
-        raise ValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
+        raise UserValueError(f"unknown loss_weighting {loss_weighting!r}; expected one of {list(FLOW_LOSS_WEIGHTINGS)}")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     train_data = load_pairs(dataset, expected_task=task, split="train", max_flow=max_flow)
     val_data = load_pairs(dataset, expected_task=task, split="val", max_flow=max_flow)
+    if not 1 <= batch_size <= len(train_data):
+        raise UserValueError(f"batch_size={batch_size} is not valid: expected 1 to the {len(train_data)} training "
+                             f"pairs of {dataset}; pass e.g. batch_size=8")
+    out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     net = TinyFlowNet(train_data.pairs.shape[1], variant=variant)
     fmt = memory_format(precision)
@@ -114,7 +120,7 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
     logger = RunLogger(out_dir, "logs", loggers, config=config)
     state_path, step = out_dir / "train_state.pt", 0
     if resume and state_path.exists():
-        state = torch.load(state_path, map_location="cpu", weights_only=True)
+        state = load_checkpoint(state_path)
         net.load_state_dict(state["net"])
         optimizer.load_state_dict(state["optimizer"])
         step = state["step"]
@@ -166,7 +172,9 @@ def main() -> None:
     from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_train", version_base="1.3")
+    @report_user_errors("flowrl-flow-train")
     def run(cfg) -> None:
+        check_flow_train_config(cfg)
         torch.set_num_threads(cfg.threads)
         metrics = train(cfg.task, cfg.dataset, cfg.out_dir, FlowSchedule(**cfg.schedule), cfg.variant, cfg.batch_size,
                         cfg.seed, cfg.val_every, cfg.checkpoint_every, tuple(cfg.loggers), cfg.resume,

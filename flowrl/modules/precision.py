@@ -13,6 +13,8 @@ import contextlib
 
 import torch
 
+from flowrl.errors import UserValueError
+
 PRECISIONS = ("float32", "bf16")
 """What a network can run in; ``"auto"`` resolves to one of them."""
 
@@ -26,7 +28,7 @@ def precision_choice(name: str, device: str | torch.device = "cpu") -> tuple[str
     """``(precision, why)``: what ``name`` runs as on ``device`` and the reason, for logs and benchmark tables."""
     if name != "auto":
         if name not in PRECISIONS:
-            raise ValueError(f"unknown precision {name!r}; expected 'auto' or one of {list(PRECISIONS)}")
+            raise UserValueError(f"unknown precision {name!r}; expected 'auto' or one of {list(PRECISIONS)}")
         return name, f"precision={name} was asked for"
     if torch.device(device).type != "cpu":
         return "float32", f"auto on {torch.device(device).type}: float32, as the authors ran"
