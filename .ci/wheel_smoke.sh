@@ -29,7 +29,7 @@ flowrl-train --help > help.txt && grep -q "^input: " help.txt
 flowrl-flow-train --help > flow_help.txt && grep -q "^schedule: " flow_help.txt
 flowrl-flow-eval --help > /dev/null && flowrl-flow-data --help > /dev/null
 flowrl-train env=chaser2d input=diff debug=cpu run_name=smoke eval.video=false
-run=outputs/train/smoke
+run=outputs/debug/smoke   # debug=cpu runs live under outputs/debug/
 flowrl-eval run_dir=$run episodes=4 policies=[agent,uniform]
 test -s $run/eval.json
 flowrl-plot sweep_dir=$run
