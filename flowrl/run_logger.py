@@ -81,6 +81,16 @@ class RunLogger:
         return [(int(float(s)), float(v)) for s, v in csv.reader(path.open()) if s]
 
 
+def last_logged_step(log_dir: str | Path, name: str) -> int:
+    """The largest step of any CSV row a ``RunLogger(log_dir, name)`` has written (0 for none), read without
+    creating anything: how far a run's curves reach."""
+    steps = [0]
+    for path in (Path(log_dir) / name / "scalars").glob("**/*.csv"):
+        with path.open(newline="") as f:
+            steps += [int(float(row[0])) for row in csv.reader(f) if row]
+    return max(steps)
+
+
 def _fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:

@@ -37,7 +37,7 @@ from flowrl.rollout_gae import RolloutValueGAE, collection_policy
 from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_identity, flat_settings, identity,
                                    load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
                                    write_run_config)
-from flowrl.run_logger import RunLogger
+from flowrl.run_logger import RunLogger, last_logged_step
 from flowrl.train_env import make_train_env, transform_of
 from flowrl.transforms import ReturnScalingTransform, StateNormTransform
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
@@ -117,6 +117,15 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
         raise RunExistsError(f"{out_dir} already holds a run; pass resume=true to continue it or choose another "
                              f"hydra.run.dir")
     state = load_checkpoint(checkpoint_path) if cfg.resume and checkpoint_path.exists() else None
+    if state is None and cfg.resume:
+        # Without a checkpoint a resume starts over and trims the curves to frame 0. That is right for a run killed
+        # before its first checkpoint (it lost less than one interval), not for curves that a checkpoint must have
+        # covered (a finished run whose checkpoint.pt was not kept, e.g. one copied from a results folder).
+        reached = last_logged_step(out_dir, "logs")
+        if reached >= cfg.checkpoint_every_frames:
+            raise RunExistsError(f"{out_dir} has curves up to frame {reached} but no checkpoint.pt to resume from; "
+                                 f"resume=true would start over and drop them: restore its checkpoint.pt or train "
+                                 f"in another hydra.run.dir")
     previous_config = None
     if cfg.resume and (state is not None or (out_dir / RUN_CONFIG).is_file()):
         found = saved_identity(state or {}, out_dir)

@@ -147,3 +147,21 @@ def test_an_unreadable_checkpoint_on_resume_is_one_line(run_copy, compose_train,
     with pytest.raises(FlowrlUserError, match="checkpoint.pt is not a readable checkpoint") as error:
         train_module.train(cfg, run_copy, progress=False)
     assert "\n" not in str(error.value) and "weights_only" not in str(error.value)
+
+
+def test_resume_without_a_checkpoint_refuses_curves_a_checkpoint_must_have_covered(run_copy, compose_train):
+    (run_copy / "checkpoint.pt").unlink()  # e.g. a finished run copied from a results folder without its checkpoint
+    before = file_hashes(run_copy)
+    cfg = compose_train("env=chaser2d", "input=image", *tiny(total_frames=128), "resume=true")
+    with pytest.raises(FlowrlUserError, match="curves up to frame 64 but no checkpoint.pt") as error:
+        train_module.train(cfg, run_copy, progress=False)
+    assert "\n" not in str(error.value)
+    assert file_hashes(run_copy) == before  # the curves are not trimmed to frame 0
+
+
+def test_resume_before_the_first_checkpoint_starts_over(run_copy, compose_train):
+    (run_copy / "checkpoint.pt").unlink()  # a run killed before its first checkpoint: less than one interval logged
+    cfg = compose_train("env=chaser2d", "input=image", *tiny(total_frames=64, checkpoint_every_frames=128),
+                        "resume=true")
+    train_module.train(cfg, run_copy, progress=False)
+    assert curve_steps(run_copy) == [64]  # one update, logged once: the earlier rows were dropped, not duplicated
