@@ -263,7 +263,7 @@ def freeze_like(eval_env: TransformedEnv, train_env: TransformedEnv) -> None:
     for cls in (StateNormTransform, ReturnScalingTransform):
         source, target = transform_of(train_env, cls), transform_of(eval_env, cls)
         if source is not None and target is not None:
-            target.stats.load_state_dict(source.stats.state_dict())
+            target.load_stats_from(source)
             target.freeze()
 
 

@@ -22,14 +22,46 @@ def suffixed(keys_: Sequence[NestedKey], suffix: str) -> list[NestedKey]:
     return [f"{k}{suffix}" if isinstance(k, str) else (*k[:-1], f"{k[-1]}{suffix}") for k in keys_]
 
 
-def reject_singular_keys(who: str, kwargs: dict) -> None:
-    """One-line error for the old ``in_key=``/``out_key=``/``prev_key=`` arguments (TorchRL's are plural)."""
+def reject_singular_keys(who: str, kwargs: dict, example: str = "in_keys=['pixels']",
+                         renamed: dict[str, str] | None = None) -> None:
+    """One-line error for the old ``in_key=``/``out_key=``/``prev_key=`` arguments (TorchRL's are plural), and for
+    the other old names in ``renamed`` (old name -> new one)."""
     old = [k for k in ("in_key", "out_key", "prev_key") if k in kwargs]
     if old:
         raise TypeError(f"{who} takes {', '.join(f'{k}s=[...]' for k in old)} (lists, as TorchRL transforms do), not "
-                        f"{', '.join(f'{k}=' for k in old)}; e.g. {who}(in_keys=['pixels'])")
+                        f"{', '.join(f'{k}=' for k in old)}; e.g. {who}({example})")
+    moved = [k for k in (renamed or {}) if k in kwargs]
+    if moved:
+        raise TypeError(f"{who} takes {', '.join(f'{renamed[k]}=[...]' for k in moved)}, not "
+                        f"{', '.join(f'{k}=' for k in moved)}; e.g. {who}({example})")
     if kwargs:
         raise TypeError(f"{who} got unexpected arguments {sorted(kwargs)}")
+
+
+def one_out_key_per_in_key(who: str, in_keys: list[NestedKey], out_keys: Sequence[NestedKey] | NestedKey,
+                           name: str = "out_key") -> list[NestedKey]:
+    """``out_keys`` as a list of one key per in_key, or a one-line ValueError naming both lists."""
+    out_keys = key_list(out_keys)
+    if not in_keys or len(out_keys) != len(in_keys):
+        raise ValueError(f"{who} needs one {name} per in_key, got in_keys={in_keys} and {name}s={out_keys}")
+    return out_keys
+
+
+def shared_or_one_per_in_key(who: str, in_keys: list[NestedKey], others: Sequence[NestedKey] | NestedKey,
+                             name: str) -> list[NestedKey]:
+    """``others`` with one key per in_key: a single key is shared by every in_key; else a one-line ValueError."""
+    others = key_list(others)
+    if len(others) == 1:
+        return others * len(in_keys)
+    return one_out_key_per_in_key(who, in_keys, others, name)
+
+
+def single_key(who: str, keys_: Sequence[NestedKey] | NestedKey, name: str, why: str) -> NestedKey:
+    """The one key of ``keys_`` (a key or a one-element list), or a one-line ValueError saying why only one."""
+    keys_ = key_list(keys_)
+    if len(keys_) != 1:
+        raise ValueError(f"{who} takes exactly one of {name}, got {name}={keys_}: {why}")
+    return keys_[0]
 
 
 def spec_of(spec: Composite, key: NestedKey, who: str) -> TensorSpec:

@@ -13,8 +13,8 @@ from torchrl.envs.transforms.utils import _get_reset, _set_missing_tolerance
 
 from flowrl import keys
 from flowrl.transforms import functional as F
-from flowrl.transforms._common import (base_env_attribute, check_image_spec, key_list, reject_singular_keys,
-                                       reset_key_of, spec_of, suffixed)
+from flowrl.transforms._common import (base_env_attribute, check_image_spec, key_list, one_out_key_per_in_key,
+                                       reject_singular_keys, reset_key_of, spec_of, suffixed)
 
 
 class PreviousFrameTransform(Transform):
@@ -56,12 +56,8 @@ class PreviousFrameTransform(Transform):
         if not isinstance(frame_gap, int) or isinstance(frame_gap, bool) or frame_gap < 1:
             raise ValueError(f"frame_gap must be a positive integer (steps back to the previous frame), "
                              f"got {frame_gap!r}")
-        out_keys = key_list(out_keys)
-        if not in_keys or len(out_keys) != len(in_keys):
-            raise ValueError(f"{who} needs one out_key per in_key, got in_keys={in_keys} and out_keys={out_keys}")
-        prev_keys = None if prev_keys is None else key_list(prev_keys)
-        if prev_keys is not None and len(prev_keys) != len(in_keys):
-            raise ValueError(f"{who} needs one prev_key per in_key, got in_keys={in_keys} and prev_keys={prev_keys}")
+        out_keys = one_out_key_per_in_key(who, in_keys, out_keys)
+        prev_keys = None if prev_keys is None else one_out_key_per_in_key(who, in_keys, prev_keys, "prev_key")
         super().__init__(in_keys=in_keys, out_keys=out_keys)
         self.frame_gap, self.prev_keys, self.done_key = frame_gap, prev_keys, done_key
         self._reset_key = reset_key

@@ -63,7 +63,8 @@ class RunningStatsTransform(Transform):
     """Base of the transforms that learn ``self.stats`` (a RunningMoments) from the data they see.
 
     ``freeze()`` stops the updates (evaluation), ``unfreeze()`` resumes them, ``frozen_copy()`` is an independent
-    frozen copy, and ``clone()`` copies the statistics (TorchRL's clone alone would share them).
+    frozen copy, ``clone()`` copies the statistics (TorchRL's clone alone would share them), and
+    ``load_stats_from(other)`` takes another's.
     """
 
     frozen: bool = False
@@ -81,7 +82,18 @@ class RunningStatsTransform(Transform):
         """An independent copy of the statistics that never updates (for an evaluation env)."""
         return self.clone().freeze()
 
+    def _stats_modules(self) -> dict[str, nn.Module]:
+        """The submodules holding statistics (``stats``, and ``more_stats`` of a several-key transform)."""
+        return {name: m for name, m in self._modules.items()
+                if any(isinstance(sub, RunningMoments) for sub in m.modules())}
+
+    def load_stats_from(self, other: RunningStatsTransform) -> None:
+        """Copies ``other``'s statistics (every key's) into this transform, leaving the rest of its state alone."""
+        for name, module in self._stats_modules().items():
+            module.load_state_dict(other._modules[name].state_dict())
+
     def clone(self):
         out = super().clone()
-        out._modules["stats"] = copy.deepcopy(self.stats)
+        for name, module in self._stats_modules().items():
+            out._modules[name] = copy.deepcopy(module)
         return out

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
@@ -22,10 +24,12 @@ class FlowVectorTransform(AppendToStateTransform):
     only the current image. Put it after a :class:`FlowTransform` writing ``flow`` (or a
     :class:`GroundTruthFlowTransform` with ``with_image=False``). Ties in magnitude go to the lower pixel index.
 
-    Output: ``state`` float32 ``[*B, D + F]``. Stateless.
+    Output: ``state`` float32 ``[*B, D + F]`` (``[*B, D + F1 + F2]`` for two flow keys, appended in order). Stateless.
 
     Args:
-        in_key: the flow key ``[*B, F, H, W]``. state_key: the state vector to extend.
+        in_keys: the flow keys ``[*B, F, H, W]`` (default ``["flow"]``), e.g. two views' flows, each summarised as it
+            would be alone and appended in order.
+        out_keys: the one state vector to extend in place (default ``["state"]``).
         k: how many largest-magnitude pixels to average (6 in the paper).
 
     Example:
@@ -38,19 +42,19 @@ class FlowVectorTransform(AppendToStateTransform):
         torch.Size([8, 10])
     """
 
-    def __init__(self, in_key: NestedKey = keys.FLOW, state_key: NestedKey = keys.STATE,
-                 k: int = F.FLOW_VECTOR_TOP_K):
+    def __init__(self, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, k: int = F.FLOW_VECTOR_TOP_K, **unexpected):
         if not isinstance(k, int) or isinstance(k, bool) or k < 1:
             raise ValueError(f"k must be a positive integer (pixels averaged per flow channel), got {k!r}")
-        super().__init__(in_key, state_key)
+        super().__init__(in_keys, out_keys, default_in_key=keys.FLOW, unexpected=unexpected)
         self.k = k
 
-    def _extra(self, node: TensorDictBase) -> torch.Tensor:
-        return F.flow_vector(node.get(self.in_keys[0]), self.k)
+    def _extra(self, node: TensorDictBase, key: NestedKey) -> torch.Tensor:
+        return F.flow_vector(node.get(key), self.k)
 
-    def _extra_size(self, observation_spec: Composite) -> int:
-        flow = spec_of(observation_spec, self.in_keys[0], type(self).__name__)
+    def _extra_size(self, observation_spec: Composite, key: NestedKey) -> int:
+        flow = spec_of(observation_spec, key, type(self).__name__)
         if len(flow.shape) < 3 or self.k > flow.shape[-1] * flow.shape[-2]:
             raise ValueError(f"FlowVectorTransform needs a flow map [*B, F, H, W] with at least k={self.k} pixels at "
-                             f"{self.in_keys[0]!r}, got shape {tuple(flow.shape)}")
+                             f"{key!r}, got shape {tuple(flow.shape)}")
         return flow.shape[-3]

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from tensordict import TensorDictBase
+from collections.abc import Sequence
+
+import torch
 from tensordict.utils import NestedKey
 
 from flowrl import keys
@@ -21,9 +23,11 @@ class GroundTruthFlowTransform(MotionWithImageTransform):
     ``flow_gt`` (``make_env(..., gt_flow=True)``, exact backward flow in pixels, zero at an episode's first frame).
 
     Args:
-        in_key: the ground-truth flow key. out_key: defaults to ``flow_image`` / ``flow``.
+        in_keys: the ground-truth flow keys (default ``["flow_gt"]``); each is handled as it would be alone.
+        out_keys: one per in_key; default ``["flow_image"]`` / ``["flow"]`` for the default in_keys, else
+            ``<in_key>_image`` with ``with_image`` (without it, out_keys must be given).
         with_image: concatenate the current image (divided by 255 if uint8) after the flow.
-        image_key: the image key.
+        image_keys: the image of each in_key: one key shared by all (default ``["pixels"]``) or one per in_key.
 
     Example:
         >>> from torchrl.envs import TransformedEnv
@@ -33,13 +37,12 @@ class GroundTruthFlowTransform(MotionWithImageTransform):
         torch.Size([8, 5, 84, 84])
     """
 
-    def __init__(self, in_key: NestedKey = keys.FLOW_GT, out_key: NestedKey | None = None, with_image: bool = True,
-                 image_key: NestedKey = keys.PIXELS):
-        if out_key is None:
-            out_key = keys.FLOW_IMAGE if with_image else keys.FLOW
-        super().__init__(in_keys=[in_key, image_key] if with_image else [in_key], out_keys=[out_key])
-        self.with_image = with_image
+    def __init__(self, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, with_image: bool = True,
+                 image_keys: Sequence[NestedKey] | NestedKey | None = None, **unexpected):
+        super().__init__(in_keys, out_keys, with_image, image_keys, default_in_key=keys.FLOW_GT,
+                         default_out_key=keys.FLOW_IMAGE if with_image else keys.FLOW,
+                         out_suffix="_image" if with_image else None, unexpected=unexpected)
 
-    def _transform_node(self, node: TensorDictBase) -> None:
-        flow = node.get(self.in_keys[0])
-        node.set(self.out_keys[0], F.with_image(flow, node.get(self.in_keys[1])) if self.with_image else flow.float())
+    def _output(self, flow: torch.Tensor, image: torch.Tensor | None) -> torch.Tensor:
+        return flow.float() if image is None else F.with_image(flow, image)

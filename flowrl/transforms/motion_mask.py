@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from tensordict import TensorDictBase
+from collections.abc import Sequence
+
+import torch
 from tensordict.utils import NestedKey
 
 from flowrl import keys
@@ -17,15 +19,17 @@ class MotionMaskTransform(MotionWithImageTransform):
     giving 2 binary channels in 2D (x, y) or 4 with two views; not one magnitude mask. Put it after a
     :class:`FlowTransform` (or :class:`GroundTruthFlowTransform` with ``with_image=False``) writing ``flow``.
 
-    Output (``out_key``): float32 ``[*B, F, H, W]`` of 0/1 at ``motion_mask``; with ``with_image=True`` the
-    segmentation agent's input ``[mask, image / 255]`` at ``motion_mask_image``. Stateless; the spec is unbounded
-    float32 (values lie in [0, 1]).
+    Output (one per in_key): float32 ``[*B, F, H, W]`` of 0/1 at ``motion_mask``; with ``with_image=True`` the
+    segmentation agent's input ``[mask, image / 255]`` at ``motion_mask_image``. Those are the defaults for
+    ``in_keys=["flow"]``; other in_keys default to ``<in_key>_mask`` / ``<in_key>_mask_image``. Stateless; the spec
+    is unbounded float32 (values lie in [0, 1]).
 
     Args:
-        in_key: the flow key. out_key: defaults to ``motion_mask`` / ``motion_mask_image``.
+        in_keys: the flow keys (default ``["flow"]``), e.g. two views' flows; each is thresholded as it would be alone.
+        out_keys: one per in_key (defaults above).
         threshold: in the flow's units (TinyFlowNet: pixels at 84x84, the recommended reading of the code's 0.1).
-        with_image: concatenate the current image (``image_key``, divided by 255 if uint8) after the mask.
-        image_key: the image key.
+        with_image: concatenate the current image (divided by 255 if uint8) after the mask.
+        image_keys: the image of each in_key: one key shared by all (default ``["pixels"]``) or one per in_key.
 
     Example:
         >>> from torchrl.envs import Compose, TransformedEnv
@@ -37,17 +41,16 @@ class MotionMaskTransform(MotionWithImageTransform):
         torch.Size([2, 5, 84, 84])
     """
 
-    def __init__(self, in_key: NestedKey = keys.FLOW, out_key: NestedKey | None = None,
-                 threshold: float = F.MOTION_MASK_THRESHOLD, with_image: bool = False,
-                 image_key: NestedKey = keys.PIXELS):
+    def __init__(self, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, threshold: float = F.MOTION_MASK_THRESHOLD,
+                 with_image: bool = False, image_keys: Sequence[NestedKey] | NestedKey | None = None, **unexpected):
         if not threshold >= 0:
             raise ValueError(f"threshold must be a non-negative flow magnitude, got {threshold!r}")
-        if out_key is None:
-            out_key = keys.MOTION_MASK_IMAGE if with_image else keys.MOTION_MASK
-        in_keys = [in_key, image_key] if with_image else [in_key]
-        super().__init__(in_keys=in_keys, out_keys=[out_key])
-        self.threshold, self.with_image = float(threshold), with_image
+        super().__init__(in_keys, out_keys, with_image, image_keys, default_in_key=keys.FLOW,
+                         default_out_key=keys.MOTION_MASK_IMAGE if with_image else keys.MOTION_MASK,
+                         out_suffix="_mask_image" if with_image else "_mask", unexpected=unexpected)
+        self.threshold = float(threshold)
 
-    def _transform_node(self, node: TensorDictBase) -> None:
-        mask = F.motion_mask(node.get(self.in_keys[0]), self.threshold)
-        node.set(self.out_keys[0], F.with_image(mask, node.get(self.in_keys[1])) if self.with_image else mask)
+    def _output(self, flow: torch.Tensor, image: torch.Tensor | None) -> torch.Tensor:
+        mask = F.motion_mask(flow, self.threshold)
+        return mask if image is None else F.with_image(mask, image)

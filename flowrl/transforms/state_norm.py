@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
-from torchrl.data import Composite
+from torch import nn
+from torchrl.data import Composite, TensorSpec
 from torchrl.envs.transforms.utils import _get_reset, _set_missing_tolerance
 
 from flowrl import keys
 from flowrl.transforms import functional as F
-from flowrl.transforms._common import reset_key_of, spec_of
+from flowrl.transforms._common import key_list, one_out_key_per_in_key, reject_singular_keys, reset_key_of, spec_of
 from flowrl.transforms._running_moments import RunningMoments, RunningStatsTransform
 
 
 class StateNormTransform(RunningStatsTransform):
-    """Normalises ``state`` in place: ``clip((x - mean) / sqrt(var + 1e-8), -10, 10)`` with running statistics.
+    """Normalises ``state`` (each of ``in_keys``) in place: ``clip((x - mean) / sqrt(var + 1e-8), -10, 10)`` with running statistics.
 
     The authors' ``ImVecNormalize`` (baselines' VecNormalize): only the vector observation is
     normalised (images are not); float64 statistics start at mean 0, var 1, count 1e-4 and are updated before
@@ -39,8 +42,14 @@ class StateNormTransform(RunningStatsTransform):
     On stored data (``forward``: replay buffers, ``nn.Sequential``) it normalises the root and ``next`` states
     with the current statistics and never updates them.
 
+    Several vectors: ``in_keys=["state", "goal"]`` gives each its own statistics, exactly as one transform per key
+    would (``out_keys``, default the in_keys: normalised in place). The first key's statistics are ``stats`` (so a
+    one-key transform's ``state_dict`` holds only ``stats.*``, the layout older checkpoints have); key ``i``'s
+    are ``more_stats.<i - 1>`` (``stats_of(i)``).
+
     Args:
-        in_key: the vector to normalise (in place). clip, eps: as in the original (10, 1e-8).
+        in_keys: the vectors to normalise (default ``["state"]``). out_keys: one per in_key (default: in place).
+        clip, eps: as in the original (10, 1e-8).
         init_count: the prior's count (1e-4). done_key, reset_key: which rows are counted (see above).
 
     Example:
@@ -52,65 +61,91 @@ class StateNormTransform(RunningStatsTransform):
         88.0001
     """
 
-    def __init__(self, in_key: NestedKey = keys.STATE, clip: float = 10.0, eps: float = 1e-8,
-                 init_count: float = 1e-4, done_key: NestedKey = keys.DONE, reset_key: NestedKey | None = None):
+    def __init__(self, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, clip: float = 10.0, eps: float = 1e-8,
+                 init_count: float = 1e-4, done_key: NestedKey = keys.DONE, reset_key: NestedKey | None = None,
+                 **unexpected):
+        who = type(self).__name__
+        reject_singular_keys(who, unexpected, example="in_keys=['state']")
         if not clip > 0 or not eps >= 0:
             raise ValueError(f"clip must be positive and eps non-negative, got clip={clip!r}, eps={eps!r}")
-        super().__init__(in_keys=[in_key], out_keys=[in_key])
+        in_keys = key_list(keys.STATE if in_keys is None else in_keys)
+        out_keys = one_out_key_per_in_key(who, in_keys, in_keys if out_keys is None else out_keys)
+        super().__init__(in_keys=in_keys, out_keys=out_keys)
         self.stats = RunningMoments(init_count=init_count)
+        self.more_stats = nn.ModuleList(RunningMoments(init_count=init_count) for _ in in_keys[1:])
         self.clip, self.eps, self.done_key, self._reset_key = float(clip), float(eps), done_key, reset_key
 
     @property
     def reset_key(self) -> NestedKey:
         return reset_key_of(self, self._reset_key)
 
+    def stats_of(self, i: int) -> RunningMoments:
+        """The statistics of ``in_keys[i]``."""
+        return self.stats if i == 0 else self.more_stats[i - 1]
+
+    def _keys(self):
+        """(index, in_key, out_key) for every normalised vector."""
+        return ((i, k, o) for i, (k, o) in enumerate(zip(self.in_keys, self.out_keys)))
+
     # ------------------------------------------------------------------ maths
-    def _check(self, x: torch.Tensor) -> None:
-        if not x.is_floating_point() or x.dim() < 1:
-            raise ValueError(f"StateNormTransform normalises a float vector [*B, D]; {self.in_keys[0]!r} is "
+    @staticmethod
+    def _check(x: torch.Tensor | TensorSpec, key: NestedKey) -> None:
+        """A float vector ``[*B, D]`` (a tensor or its spec), or a one-line ValueError."""
+        if not x.dtype.is_floating_point or len(x.shape) < 1:
+            raise ValueError(f"StateNormTransform normalises a float vector [*B, D]; {key!r} is "
                              f"{x.dtype} {tuple(x.shape)} (add DoubleToFloat or pick the vector key)")
 
-    def _count(self, x: torch.Tensor, rows: torch.Tensor | None) -> None:
+    def _count(self, i: int, x: torch.Tensor, rows: torch.Tensor | None) -> None:
         if self.frozen:
             return
         flat = x.reshape(-1, x.shape[-1])
         if rows is not None:
             flat = flat[rows.reshape(-1).to(flat.device)]
-        self.stats.update(flat)
+        self.stats_of(i).update(flat)
 
-    def _normalize(self, x: torch.Tensor) -> torch.Tensor:
-        self._check(x)
-        self.stats.prepare(x.shape[-1:])
-        return F.normalize(x, self.stats.mean.to(x.device), self.stats.var.to(x.device), self.eps, self.clip)
+    def _normalize(self, i: int, x: torch.Tensor) -> torch.Tensor:
+        self._check(x, self.in_keys[i])
+        stats = self.stats_of(i)
+        stats.prepare(x.shape[-1:])
+        return F.normalize(x, stats.mean.to(x.device), stats.var.to(x.device), self.eps, self.clip)
 
     # ------------------------------------------------------------------ env hooks
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        x = next_tensordict.get(self.in_keys[0])
-        self._check(x)
         done = next_tensordict.get(self.done_key, None)
-        self._count(x, None if done is None else ~done.reshape(x.shape[:-1]))
-        next_tensordict.set(self.out_keys[0], self._normalize(x))
+        for i, in_key, out_key in self._keys():
+            x = next_tensordict.get(in_key)
+            self._check(x, in_key)
+            self._count(i, x, None if done is None else ~done.reshape(x.shape[:-1]))
+            next_tensordict.set(out_key, self._normalize(i, x))
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         with _set_missing_tolerance(self, True):
-            if self.in_keys[0] in tensordict_reset.keys(True, True):
-                x = tensordict_reset.get(self.in_keys[0])
-                self._check(x)
-                self._count(x, _get_reset(self.reset_key, tensordict).reshape(x.shape[:-1]))
-                tensordict_reset.set(self.out_keys[0], self._normalize(x))
+            present = tensordict_reset.keys(True, True)
+            for i, in_key, out_key in self._keys():
+                if in_key in present:
+                    x = tensordict_reset.get(in_key)
+                    self._check(x, in_key)
+                    self._count(i, x, _get_reset(self.reset_key, tensordict).reshape(x.shape[:-1]))
+                    tensordict_reset.set(out_key, self._normalize(i, x))
         return tensordict_reset
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Stored data: normalises the root and ``next`` states with the current statistics (no update)."""
+        """Stored data: normalises the root and ``next`` vectors with the current statistics (no update)."""
         for node in (tensordict, tensordict.get("next", None)):
-            if node is not None and self.in_keys[0] in node.keys(True, True):
-                node.set(self.out_keys[0], self._normalize(node.get(self.in_keys[0])))
+            if node is None:
+                continue
+            present = node.keys(True, True)
+            for i, in_key, out_key in self._keys():
+                if in_key in present:
+                    node.set(out_key, self._normalize(i, node.get(in_key)))
         return tensordict
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        spec = spec_of(observation_spec, self.in_keys[0], type(self).__name__)
-        if not spec.dtype.is_floating_point or len(spec.shape) < 1:
-            raise ValueError(f"StateNormTransform normalises a float vector [*B, D]; {self.in_keys[0]!r} is "
-                             f"{spec.dtype} {tuple(spec.shape)} (add DoubleToFloat or pick the vector key)")
+        for _, in_key, out_key in self._keys():
+            spec = spec_of(observation_spec, in_key, type(self).__name__)
+            self._check(spec, in_key)
+            if out_key != in_key:
+                observation_spec[out_key] = spec.clone()
         return observation_spec

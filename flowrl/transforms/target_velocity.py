@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
@@ -22,6 +24,10 @@ class TargetVelocityTransform(AppendToStateTransform):
 
     Output: ``state`` ``[*B, D + V]`` (V = 2 in 2D). Stateless.
 
+    Args:
+        in_keys: the velocities to append, in order (default ``["object_velocity"]``); each as it would be alone.
+        out_keys: the one state vector to extend in place (default ``["state"]``).
+
     Example:
         >>> from torchrl.envs import Compose, TransformedEnv
         >>> from flowrl.envs import make_env
@@ -31,11 +37,12 @@ class TargetVelocityTransform(AppendToStateTransform):
         torch.Size([8, 10])
     """
 
-    def __init__(self, in_key: NestedKey = keys.OBJECT_VELOCITY, state_key: NestedKey = keys.STATE):
-        super().__init__(in_key, state_key)
+    def __init__(self, in_keys: Sequence[NestedKey] | NestedKey | None = None,
+                 out_keys: Sequence[NestedKey] | NestedKey | None = None, **unexpected):
+        super().__init__(in_keys, out_keys, default_in_key=keys.OBJECT_VELOCITY, unexpected=unexpected)
 
-    def _extra(self, node: TensorDictBase) -> torch.Tensor:
-        return node.get(self.in_keys[0])
+    def _extra(self, node: TensorDictBase, key: NestedKey) -> torch.Tensor:
+        return node.get(key)
 
-    def _extra_size(self, observation_spec: Composite) -> int:
-        return spec_of(observation_spec, self.in_keys[0], type(self).__name__).shape[-1]
+    def _extra_size(self, observation_spec: Composite, key: NestedKey) -> int:
+        return spec_of(observation_spec, key, type(self).__name__).shape[-1]

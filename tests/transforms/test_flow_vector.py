@@ -73,3 +73,22 @@ def test_bad_arguments_raise_actionable_errors(envs):
             FlowVectorTransform(k=k)
     with pytest.raises(KeyError, match="reads 'flow', which the env does not emit"):
         TransformedEnv(envs(), FlowVectorTransform()).reset()
+
+
+def test_several_flow_keys_are_appended_in_order_as_alone():
+    """Two flows: [state, summary(a), summary(b)], what two one-key transforms in that order give."""
+    td = hand_td((3,))
+    td["a"], td["b"] = td[keys.FLOW], -2 * td[keys.FLOW]
+    out = FlowVectorTransform(in_keys=["a", "b"])._call(td.clone())[keys.STATE]
+    expected = torch.tensor([1.0, 2.0, 1 / 6, -7 / 6, -2 / 6, 14 / 6]).expand(3, 6)
+    torch.testing.assert_close(out, expected)
+    one_by_one = Compose(FlowVectorTransform(in_keys=["a"]), FlowVectorTransform(in_keys=["b"]))._call(td.clone())
+    torch.testing.assert_close(out, one_by_one[keys.STATE])
+    other = FlowVectorTransform(in_keys=["a"], out_keys=["vec"])
+    td["vec"] = torch.zeros(3, 1)
+    torch.testing.assert_close(other._call(td.clone())["vec"], torch.tensor([0.0, 1 / 6, -7 / 6]).expand(3, 3))
+
+
+def test_more_than_one_state_key_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="takes exactly one of out_keys, got out_keys=\\['state', 'goal'\\]: the one"):
+        FlowVectorTransform(out_keys=["state", "goal"])

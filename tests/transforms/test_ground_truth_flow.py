@@ -53,3 +53,19 @@ def test_forward_on_stored_data(envs):
 def test_missing_env_key_raises(envs):
     with pytest.raises(KeyError, match="reads 'flow_gt', which the env does not emit"):
         TransformedEnv(envs(), GroundTruthFlowTransform()).reset()
+
+
+def test_several_flow_keys_are_each_handled_as_alone():
+    flow = torch.tensor([[[1.5, -2.0]], [[0.0, 3.25]]])
+    image = torch.tensor([[[255, 0]], [[51, 102]], [[0, 0]]], dtype=torch.uint8)
+    td = TensorDict({"top_flow_gt": flow, "side_flow_gt": 2 * flow, "top": image, "side": 255 - image}, batch_size=())
+    both = GroundTruthFlowTransform(in_keys=["top_flow_gt", "side_flow_gt"], image_keys=["top", "side"])
+    assert both.out_keys == ["top_flow_gt_image", "side_flow_gt_image"]
+    out = both._call(td.clone())
+    torch.testing.assert_close(out["top_flow_gt_image"], torch.cat([flow, image / 255], 0))
+    torch.testing.assert_close(out["side_flow_gt_image"], torch.cat([2 * flow, (255 - image) / 255], 0))
+    plain = GroundTruthFlowTransform(in_keys=["top_flow_gt", "side_flow_gt"], out_keys=["top_flow", "side_flow"],
+                                     with_image=False)._call(td.clone())
+    torch.testing.assert_close(plain["side_flow"], 2 * flow)
+    with pytest.raises(ValueError, match="has no default out_keys for in_keys=\\['top_flow_gt'\\].*pass out_keys="):
+        GroundTruthFlowTransform(in_keys=["top_flow_gt"], with_image=False)

@@ -134,8 +134,51 @@ def test_bad_arguments_raise_actionable_errors(envs):
     with pytest.raises(ValueError, match="clip must be positive"):
         StateNormTransform(clip=0)
     with pytest.raises(ValueError, match="normalises a float vector"):
-        TransformedEnv(envs(), StateNormTransform(in_key=keys.PIXELS)).reset()
+        TransformedEnv(envs(), StateNormTransform(in_keys=[keys.PIXELS])).reset()
     with pytest.raises(ValueError, match="features of shape \\(2,\\), got \\(3,\\)"):
         t = StateNormTransform()
         t(td_of([[1.0, 2.0]]))
         t(td_of([[1.0, 2.0, 3.0]]))
+
+
+def two_vectors(states, goals, done=None, reset=None):
+    td = td_of(states, done, reset)
+    td["goal"] = torch.tensor(goals, dtype=torch.float32)
+    return td
+
+
+def test_several_keys_each_keep_their_own_statistics():
+    """state and goal through one transform: each normalised as the authors' normaliser does it alone."""
+    both, ref_state, ref_goal = StateNormTransform(in_keys=[keys.STATE, "goal"]), BaselinesObsNorm(2), BaselinesObsNorm(1)
+    assert both.out_keys == [keys.STATE, "goal"]                                 # in place, as one key is
+    batches = [([[1.0, 2.0], [3.0, -1.0]], [[10.0], [20.0]]), ([[0.0, 5.0], [2.0, 2.0]], [[-4.0], [40.0]])]
+    out = both._reset(two_vectors(*batches[0]).empty(), two_vectors(*batches[0]))
+    for i, (states, goals) in enumerate(batches):
+        if i:
+            out = both._call(two_vectors(states, goals, done=[False, False]))
+        np.testing.assert_allclose(out[keys.STATE].numpy(), ref_state(states), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(out["goal"].numpy(), ref_goal(goals), rtol=1e-5, atol=1e-6)
+    assert set(both.state_dict()) == {f"{prefix}.{name}" for prefix in ("stats", "more_stats.0")
+                                      for name in ("mean", "var", "count", "initialized")}
+    assert both.stats_of(1).mean.shape == (1,) and both.stats.mean.shape == (2,)
+    fresh = StateNormTransform(in_keys=[keys.STATE, "goal"])
+    fresh.load_stats_from(both)
+    cloned, frozen = both.clone(), both.frozen_copy()
+    both._call(two_vectors([[9.0, 9.0], [9.0, 9.0]], [[9.0], [9.0]], done=[False, False]))  # moves on alone
+    for copy_ in (fresh, cloned, frozen):
+        torch.testing.assert_close(copy_.stats_of(1).var, torch.tensor(ref_goal.var))
+        assert copy_.stats_of(1).count.item() == pytest.approx(ref_goal.count)
+
+
+def test_normalised_copy_to_other_out_keys_leaves_the_input(envs):
+    env = TransformedEnv(envs(num_envs=2), StateNormTransform(in_keys=[keys.STATE], out_keys=["state_norm"]))
+    td = env.reset()
+    ref = BaselinesObsNorm(td[keys.STATE].shape[-1])
+    np.testing.assert_allclose(td["state_norm"].numpy(), ref(td[keys.STATE].numpy()), rtol=1e-5, atol=1e-6)
+    assert env.observation_spec["state_norm"].shape == env.observation_spec[keys.STATE].shape
+    check_env_specs(env)
+
+
+def test_mismatched_out_keys_are_refused_in_one_line():
+    with pytest.raises(ValueError, match="needs one out_key per in_key, got in_keys=\\['state', 'goal'\\]"):
+        StateNormTransform(in_keys=[keys.STATE, "goal"], out_keys=["x"])

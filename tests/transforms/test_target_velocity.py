@@ -30,3 +30,12 @@ def test_transform_env_after_state_norm(envs):
     assert moving > 0
     with pytest.raises(ValueError, match="must come after StateNormTransform"):
         TransformedEnv(envs(), Compose(TargetVelocityTransform(), StateNormTransform())).reset()
+
+
+def test_several_velocity_keys_are_appended_in_order():
+    td = TensorDict({keys.STATE: torch.tensor([[0.5, -1.0]]), "v1": torch.tensor([[0.6, -0.8]]),
+                     "v2": torch.tensor([[3.0]])}, batch_size=(1,))
+    out = TargetVelocityTransform(in_keys=["v1", "v2"])._call(td)[keys.STATE]
+    torch.testing.assert_close(out, torch.tensor([[0.5, -1.0, 0.6, -0.8, 3.0]]))
+    with pytest.raises(ValueError, match="takes exactly one of out_keys"):
+        TargetVelocityTransform(out_keys=[keys.STATE, "goal"])

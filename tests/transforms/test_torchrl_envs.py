@@ -7,7 +7,9 @@ from torchrl.envs import Compose, ToTensorImage, TransformedEnv, check_env_specs
 from torchrl.testing.mocking_classes import ContinuousActionConvMockEnv
 
 from flowrl import keys
-from flowrl.transforms import FlowTransform, FrameDiffTransform, FrameStackTransform, MotionMaskTransform
+from flowrl.transforms import (FlowTransform, FlowVectorTransform, FrameDiffTransform, FrameStackTransform,
+                               GroundTruthFlowTransform, MotionMaskTransform, StateNormTransform,
+                               TargetVelocityTransform)
 
 
 def test_mock_env_with_float_pixels():
@@ -122,12 +124,23 @@ def test_gym_env_after_to_tensor_image_with_the_shipped_flow_net(gym_pendulum):
     torch.testing.assert_close(r["next", keys.FLOW_IMAGE], torch.cat([expected, cur], -3))
 
 
-@pytest.mark.parametrize("cls", [FrameDiffTransform, FrameStackTransform, FlowTransform])
+@pytest.mark.parametrize("cls", [FrameDiffTransform, FrameStackTransform, FlowTransform, MotionMaskTransform,
+                                 GroundTruthFlowTransform, FlowVectorTransform, TargetVelocityTransform,
+                                 StateNormTransform])
 def test_singular_key_arguments_point_to_in_keys(cls):
-    with pytest.raises(TypeError, match=r"takes in_keys=\[\.\.\.\] .*not in_key=; e\.g\."):
+    with pytest.raises(TypeError, match=r"takes in_keys=\[\.\.\.\] .*not in_key=; e\.g\. \w+\(in_keys=\["):
         cls(in_key=keys.PIXELS)
     with pytest.raises(TypeError, match=r"out_keys=\[\.\.\.\]"):
         cls(out_key="motion")
+
+
+@pytest.mark.parametrize("cls, old, new", [(MotionMaskTransform, "image_key", "image_keys"),
+                                           (GroundTruthFlowTransform, "image_key", "image_keys"),
+                                           (FlowVectorTransform, "state_key", "out_keys"),
+                                           (TargetVelocityTransform, "state_key", "out_keys")])
+def test_renamed_key_arguments_point_to_the_new_name(cls, old, new):
+    with pytest.raises(TypeError, match=rf"takes {new}=\[\.\.\.\], not {old}=; e\.g\."):
+        cls(**{old: "x"})
 
 
 def test_one_out_key_and_prev_key_per_in_key():
