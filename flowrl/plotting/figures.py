@@ -83,6 +83,9 @@ FIGURES: dict[str, FigureSpec] = {spec.name: spec for spec in (
     FigureSpec("cpu_repro", "CPU-scale reproduction: 2D tasks x motion inputs (docs/results/)", ("chaser2d", "catcher2d"),
                _nature("image", "stack", "diff", "flow_gt", "flow"), linestyles={"flow_gt": "--"},
                colour_of={"flow_gt": "flow"}, columns=2),
+    FigureSpec("decisive_pilot", "Pilot: Chaser2d, ball at 0.25 m/s, frame gap 2 (docs/results/decisive/pilot/)",
+               ("chaser2d",), _nature("image", "stack", "flow_gt"), linestyles={"flow_gt": "--"},
+               colour_of={"flow_gt": "flow"}),
 )}
 GENERIC = FigureSpec("sweep", "flowrl sweep")
 """The layout of a directory that is no paper figure: every task and condition found."""

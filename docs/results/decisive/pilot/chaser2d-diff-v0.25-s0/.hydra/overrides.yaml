@@ -1,9 +1,0 @@
-- env=chaser2d
-- input=diff
-- experiment=cpu_quick
-- ppo.lr=5e-4
-- total_frames=4096000
-- +env.kwargs.target_velocity=0.25
-- env.frame_gap=2
-- eval.every_frames=204800
-- run_name=chaser2d-diff-v0.25-s0
