@@ -3,11 +3,12 @@ their own folder is on ``sys.path``)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
 from pathlib import Path
+
+from flowrl.errors import positive_int  # noqa: F401  (the benchmarks' argparse type)
 
 
 def write_json(path: Path, payload: dict) -> None:
@@ -19,17 +20,6 @@ def write_json(path: Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1, else a one-line usage error."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
 def git_sha() -> str | None:
     """The short commit hash of the checkout the benchmark runs from (None outside git), for the results' metadata."""
     try:
@@ -37,3 +27,4 @@ def git_sha() -> str | None:
                               cwd=Path(__file__).parent, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
+

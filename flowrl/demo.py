@@ -12,6 +12,7 @@ from tqdm import tqdm
 
 from flowrl import keys
 from flowrl.envs import TASKS, make_env
+from flowrl.errors import positive_int
 
 
 def agent_views(pixels: torch.Tensor, scale: int) -> np.ndarray:
@@ -37,23 +38,12 @@ def rollout_random(task: str, steps: int, seed: int, **task_kwargs) -> tuple[tor
     return torch.stack(frames), ret, score
 
 
-def _positive_int(text: str) -> int:
-    """argparse type: a positive integer (``--steps -5`` would otherwise render nothing and exit 0)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--task", default="chaser2d", choices=sorted(TASKS))
-    parser.add_argument("--steps", type=_positive_int, default=100)
+    parser.add_argument("--steps", type=positive_int, default=100)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--scale", type=_positive_int, default=3, help="pixel enlargement of the saved images")
+    parser.add_argument("--scale", type=positive_int, default=3, help="pixel enlargement of the saved images")
     parser.add_argument("--render-quality", default="fast", choices=["fast", "paper"])
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
     args = parser.parse_args(argv)

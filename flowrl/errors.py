@@ -10,6 +10,7 @@ errors too. The subclasses also derive from the built-in exception they refine (
 
 from __future__ import annotations
 
+import argparse
 import functools
 import os
 import sys
@@ -82,3 +83,15 @@ def report_user_errors(command: str):
         return run
 
     return decorate
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1, else a one-line usage error (``--steps -5`` would otherwise do nothing and
+    exit 0)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
