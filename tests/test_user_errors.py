@@ -102,7 +102,7 @@ def test_only_user_errors_are_shortened(capsys):
 def test_demo_refuses_a_negative_step_count(capsys):
     with pytest.raises(SystemExit) as exit_info:
         demo.main(["--steps", "-5"])
-    assert exit_info.value.code == 2 and "--steps: expected a positive integer, got -5" in capsys.readouterr().err
+    assert exit_info.value.code == 2 and "--steps: must be a positive integer, got -5" in capsys.readouterr().err
 
 
 def test_a_debug_run_has_its_own_directory():
@@ -140,14 +140,15 @@ def test_every_shipped_preset_passes_the_checks(compose_train):
     from hydra import compose, initialize_config_dir
 
     from flowrl import config_check
-    from flowrl.config import CONFIG_DIR
+    from flowrl.config import CONFIG_DIR, FLOW_CONFIG_DIR
 
     for experiment in sorted(p.stem for p in (CONFIG_DIR / "experiment").glob("*.yaml")):
         config_check.check_train_config(compose_train(f"experiment={experiment}"))
-    checks = {"eval": (config_check.check_eval_config, ["run_dir=outputs/train/x"]),
-              "flow_data": (config_check.check_flow_data_config, []),
-              "flow_train": (config_check.check_flow_train_config, ["schedule=cpu"]),
-              "flow_eval": (config_check.check_flow_eval_config, [])}
-    for name, (check, overrides) in checks.items():
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-            check(compose(name, overrides=overrides))
+    checks = {"eval": (CONFIG_DIR, config_check.check_eval_config, ["run_dir=outputs/train/x"]),
+              "flow_data": (FLOW_CONFIG_DIR, config_check.check_flow_data_config, []),
+              "flow_train": (FLOW_CONFIG_DIR, config_check.check_flow_train_config, ["schedule=cpu"]),
+              "flow_train_code": (FLOW_CONFIG_DIR, config_check.check_flow_train_config, ["schedule=code"]),
+              "flow_eval": (FLOW_CONFIG_DIR, config_check.check_flow_eval_config, [])}
+    for name, (config_dir, check, overrides) in checks.items():
+        with initialize_config_dir(config_dir=str(config_dir), version_base="1.3"):
+            check(compose(name.removesuffix("_code"), overrides=overrides))
