@@ -36,6 +36,10 @@ class NonFiniteActionError(FlowrlUserError, ValueError):
     """An action with a NaN or infinite component reached the env; nothing was simulated."""
 
 
+class NonFiniteRewardError(FlowrlUserError, ValueError):
+    """A finite action so large that its reward is not a finite float32 (e.g. a squared control penalty)."""
+
+
 class PhysicsInstabilityError(RuntimeError):
     """MuJoCo reported an instability (and reset the instance's physics) during a step."""
 
@@ -252,6 +256,7 @@ class FlowMujocoEnv(EnvBase):
             if self._warning_counts[i][UNSTABLE_WARNINGS].any():
                 self._raise_instability(i)
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
+        self._check_rewards(reward, actions)
         self._render_instances(np.arange(self.num_envs), self._render_order)
         self._steps[:] += 1  # in place: assigning an attribute of an EnvBase costs ~40 us (nn.Module.__setattr__)
         if self._history is not None:
@@ -282,6 +287,16 @@ class FlowMujocoEnv(EnvBase):
                 f"{self._steps[bad].tolist()}, e.g. {actions[bad[0]].tolist()}; nothing was simulated: the policy "
                 f"that produced it has diverged (lower the learning rate) or its inputs are broken")
         return actions
+
+    def _check_rewards(self, reward: np.ndarray, actions: np.ndarray) -> None:
+        """Refuses rewards that are not finite in float32 (what the env emits): a finite but huge action (1e30)
+        penalised on its raw value gives a reward of -inf, which would silently poison the returns."""
+        bad = np.flatnonzero(~(np.abs(reward) <= np.finfo(np.float32).max))
+        if bad.size:
+            raise NonFiniteRewardError(
+                f"the reward of env instance(s) {bad.tolist()} at episode step(s) {self._steps[bad].tolist()} is "
+                f"not a finite float32 ({reward[bad[0]]!r}) for the finite action {actions[bad[0]].tolist()}; "
+                f"that instance has stepped: reset the env, and keep the actions near the action bounds")
 
     def _reset_mask(self, reset: torch.Tensor) -> np.ndarray:
         """TorchRL's ``"_reset"`` entry as a bool ``[num_envs]`` array, refused in one line if malformed."""

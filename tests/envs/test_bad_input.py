@@ -93,3 +93,18 @@ def test_a_malformed_reset_mask_is_refused_in_one_line(mask, env_of):
     env.reset()
     with pytest.raises(ValueError, match=r"'_reset' mask must be a bool tensor of shape \[3\] or \[3, 1\]"):
         env._reset(unbatched({keys.RESET: mask}))
+
+
+def test_a_finite_action_whose_reward_overflows_is_refused_naming_the_instance(env_of):
+    from flowrl.envs._base import NonFiniteRewardError
+
+    env = env_of("chaser2d")  # its control penalty is on the raw action (docs/fidelity.md ENV6): 1e30 squared overflows
+    td = zero_step(env, env.reset())
+    action = torch.zeros(3, env.ACTION_DIM)
+    action[2, 1] = 1e30
+    with pytest.raises(NonFiniteRewardError, match=r"instance\(s\) \[2\] at episode step\(s\) \[1\]") as error:
+        env.step(td.set(keys.ACTION, action))
+    assert "\n" not in str(error.value)
+    action[2, 1] = 1e3  # far beyond the bounds but a finite reward: passes, as in the authors' code
+    reward = env.step(env.reset().set(keys.ACTION, action))["next", keys.REWARD]
+    assert torch.isfinite(reward).all()
