@@ -61,18 +61,23 @@ def test_resume_continues_frame_counts_and_csv_rows(compose_train, tmp_path):
     assert torch.load(tmp_path / "checkpoint.pt", weights_only=True)["frames"] == 256
 
 
-def test_non_finite_loss_stops_with_the_last_good_checkpoint(compose_train, tmp_path, monkeypatch):
-    cfg = compose_train("env=chaser2d", "input=image", *TINY)
-    train_module.train(cfg, tmp_path, progress=False)
+def poison_critic_loss(monkeypatch, value: float) -> None:
+    """Makes every PPO loss that train() builds report ``value`` as its critic loss."""
     real = train_module.make_ppo_loss
 
     def poisoned(*args, **kwargs):
         loss = real(*args, **kwargs)
         forward = loss.forward
-        loss.forward = lambda td: forward(td).set("loss_critic", torch.tensor(float("nan")))
+        loss.forward = lambda td: forward(td).set("loss_critic", torch.tensor(value))
         return loss
 
     monkeypatch.setattr(train_module, "make_ppo_loss", poisoned)
+
+
+def test_non_finite_loss_stops_with_the_last_good_checkpoint(compose_train, tmp_path, monkeypatch):
+    cfg = compose_train("env=chaser2d", "input=image", *TINY)
+    train_module.train(cfg, tmp_path, progress=False)
+    poison_critic_loss(monkeypatch, float("nan"))
     cfg = compose_train("env=chaser2d", "input=image", *TINY[:2], "total_frames=256", "eval.episodes=0", "resume=true")
     with pytest.raises(train_module.TrainingDivergedError, match="PPO loss is nan at frame 128; the last good"):
         train_module.train(cfg, tmp_path, progress=False)
@@ -110,15 +115,7 @@ def test_a_second_run_in_the_same_directory_must_resume(compose_train, tmp_path)
 
 
 def test_a_non_finite_loss_before_the_first_checkpoint_says_there_is_none(compose_train, tmp_path, monkeypatch):
-    real = train_module.make_ppo_loss
-
-    def poisoned(*args, **kwargs):
-        loss = real(*args, **kwargs)
-        forward = loss.forward
-        loss.forward = lambda td: forward(td).set("loss_critic", torch.tensor(float("inf")))
-        return loss
-
-    monkeypatch.setattr(train_module, "make_ppo_loss", poisoned)
+    poison_critic_loss(monkeypatch, float("inf"))
     with pytest.raises(train_module.TrainingDivergedError, match="PPO loss is inf at frame 0; no checkpoint yet"):
         train_module.train(compose_train("env=chaser2d", "input=image", *TINY), tmp_path, progress=False)
     assert not (tmp_path / "checkpoint.pt").exists()
