@@ -1,0 +1,3 @@
+- experiment=cpu_learning
+- input=image
+- seed=0

@@ -1,0 +1,3 @@
+- experiment=cpu_learning
+- input=stack
+- seed=0
