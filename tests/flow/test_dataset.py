@@ -53,18 +53,23 @@ def test_validation_split_is_the_first_episodes(tmp_path, fast):
     assert val.pairs[0, 3, 0, 0] == 1 and train.pairs[0, 3, 0, 0] == (1 + 20) % 256  # episode 2 starts at 10 * 2
 
 
-def test_interrupted_run_resumes_to_the_same_file(tmp_path, fast, monkeypatch):
-    whole = make_dataset.generate(tmp_path / "whole.h5", "catcher2d", "classical", pairs=5 * 250, batch=2,
-                                  progress=False)
+def interrupt_on_second_batch(monkeypatch):
+    """The dataset rollouts raise KeyboardInterrupt on their second batch, as a Ctrl-C mid-generation would."""
     calls = []
 
     def dies_on_second_batch(*args):
-        calls.append(args[2])
+        calls.append(args)
         if len(calls) == 2:
             raise KeyboardInterrupt
         return fake_rollout(*args)
 
     monkeypatch.setattr(make_dataset, "rollout_batch", dies_on_second_batch)
+
+
+def test_interrupted_run_resumes_to_the_same_file(tmp_path, fast, monkeypatch):
+    whole = make_dataset.generate(tmp_path / "whole.h5", "catcher2d", "classical", pairs=5 * 250, batch=2,
+                                  progress=False)
+    interrupt_on_second_batch(monkeypatch)
     out = tmp_path / "resumed.h5"
     with pytest.raises(KeyboardInterrupt):
         make_dataset.generate(out, "catcher2d", "classical", pairs=5 * 250, batch=2, progress=False)
@@ -157,15 +162,7 @@ def test_3d_datasets_hold_the_arm_still_under_random_actions(task):
 
 
 def test_a_half_written_file_is_refused_by_name(tmp_path, fast, monkeypatch):
-    calls = []
-
-    def dies_on_second_batch(*args):
-        calls.append(args)
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return fake_rollout(*args)
-
-    monkeypatch.setattr(make_dataset, "rollout_batch", dies_on_second_batch)
+    interrupt_on_second_batch(monkeypatch)
     out = tmp_path / "d.h5"
     with pytest.raises(KeyboardInterrupt):
         make_dataset.generate(out, "chaser2d", pairs=8 * 250, batch=2, progress=False)
