@@ -20,7 +20,7 @@ from flowrl.plotting.figures import FIGURES, condition_label
 # Runs per figure as the headers state them: tasks x conditions x seeds over all of the figure's commands.
 EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 7 * 3, "fig6_speed": 4 * 7 * 3,
                  "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3, "cpu_repro": 2 * 5 * 3,
-                 "decisive_pilot": 1 * 3 * 1}
+                 "decisive_pilot": 1 * 3 * 1, "decisive_pilot_fast": 1 * 3 * 1}
 SINGLE_RUN_PRESETS = {"cpu_quick", "cpu_learning"}
 """Experiment configs that are one run's settings, not a figure's sweep."""
 
