@@ -28,6 +28,7 @@ export MUJOCO_GL=${MUJOCO_GL:-egl} WANDB_MODE=offline
 flowrl-train --help > help.txt && grep -q "^input: " help.txt
 flowrl-flow-train --help > flow_help.txt && grep -q "^schedule: " flow_help.txt
 flowrl-flow-eval --help > /dev/null && flowrl-flow-data --help > /dev/null
+flowrl-compare --help > compare_help.txt && grep -q "^plan: " compare_help.txt
 flowrl-train env=chaser2d input=diff debug=cpu run_name=smoke eval.video=false
 run=outputs/debug/smoke   # debug=cpu runs live under outputs/debug/
 flowrl-eval run_dir=$run episodes=4 policies=[agent,uniform]
