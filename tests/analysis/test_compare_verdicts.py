@@ -123,3 +123,9 @@ def test_claim_verdicts_combine_their_confirmatory_comparisons():
                         "unsure": "undecided", "thin": "indicative", "exploratory": "indicative"}
     texts = {c.claim: c.text for c in claim_verdicts(plan, results)}
     assert texts["all"] == "supported by both" and texts["mixed"] == ""
+
+
+def test_a_single_seed_on_a_side_is_indicative_without_a_test():
+    (result,) = confirmatory(plan_of([("a vs b", 1, "x", "y")]), runs(x=HIGH[:1], y=LOW))
+    assert result.verdict == "indicative" and (result.t, result.p, result.se_a, result.hedges_g) == (None,) * 4
+    assert result.diff == pytest.approx(HIGH[0] - np.mean(LOW)) and "no test below 2 seeds a side" in result.note
