@@ -100,14 +100,21 @@ def check_config(cfg: DictConfig, rules: dict[str, Rule]) -> None:
                                  f"{key}={rule.example}")
 
 
+def network_config(example: str) -> Rule:
+    """A Hydra node that builds a network factory: a ``_target_`` with ``_partial_: true`` (``flowrl.model_config``)."""
+    return Rule(lambda v: isinstance(v, dict) and isinstance(v.get("_target_"), str) and v.get("_partial_") is True,
+                "a node with a _target_ and _partial_: true", example)
+
+
 def _train_rules() -> dict[str, Rule]:
     from flowrl.envs import TASKS
-    from flowrl.modules.actor_critic import PERCEPTIONS
     from flowrl.run_logger import LOGGERS
 
     return {
         "env.name": one_of(*TASKS), "env.frame_gap": positive_int(1), "input.name": text("diff"),
-        "model.perception": one_of(*PERCEPTIONS), "model.precision": one_of("auto", "float32", "bf16"),
+        "model.perception": text("nature"),
+        "model.network": network_config("{_target_: flowrl.modules.NatureCNN, _partial_: true}"),
+        "model.precision": one_of("auto", "float32", "bf16"),
         "seed": any_int(0), "device": text("cpu"), "threads": positive_int(1),
         "gl_threads": optional(non_negative_int(0)),
         "total_frames": positive_int(4096), "checkpoint_every_frames": positive_int(100000), "resume": boolean(True),

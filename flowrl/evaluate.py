@@ -37,12 +37,12 @@ from tqdm import tqdm
 from flowrl import keys
 from flowrl.config_check import check_eval_config
 from flowrl.errors import UserFileNotFoundError, UserValueError, report_user_errors
+from flowrl.first_episode import first_episodes
 from flowrl.plotting.runs import CONFIG
 from flowrl.run_checkpoint import (AGENT_KEYS, check_identity, identity, load_agent_state, load_checkpoint,
                                    saved_identity)
 from flowrl.train import add_agent_transforms, build_agent, build_env
-from flowrl.train_env import transform_of
-from flowrl.transforms import ReturnScalingTransform, StateNormTransform
+from flowrl.train_env import freeze_normalizers
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
 
 POLICIES = ("agent", "agent_sampled", "uniform", "untrained")
@@ -67,27 +67,28 @@ def load_run(run_dir: str | os.PathLike) -> tuple[DictConfig, dict]:
 
 def episode_results(env: TransformedEnv, policy: TensorDictModuleBase, exploration: ExplorationType,
                     progress: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Score and raw return of each instance's first episode under ``policy`` (one value per instance).
+    """Score and raw return of each instance's first episode under ``policy`` (one value per instance of the
+    ``[N]``-batched ``env``, as ``flowrl.first_episode`` counts them).
 
     Steps all instances together until every one has ended an episode; instances that end early are reset and
-    play on (their later episodes are ignored), which keeps the batch whole.
+    play on (their later episodes are ignored), which keeps the batch whole. Each env is built for one policy, so
+    the steps after the last first end are not played.
     """
-    batch = env.batch_size.numel()
-    score, ret = np.full(batch, np.nan), np.full(batch, np.nan)
+    steps = []
+    ended = torch.zeros(env.batch_size, dtype=torch.bool)
     with torch.no_grad(), set_exploration_type(exploration):
         td = env.reset()
         for _ in tqdm(range(env.base_env.MAX_STEPS), desc=progress, unit="step", disable=progress is None,
                       leave=False):
             td, td_next = env.step_and_maybe_reset(policy(td))
-            ended = td["next", keys.DONE].reshape(-1).numpy() & np.isnan(score)
-            score[ended] = td["next", EPISODE_SCORE].reshape(-1).numpy()[ended]
-            ret[ended] = td["next", EPISODE_RETURN].reshape(-1).numpy()[ended]
-            if not np.isnan(score).any():
+            # Only what the metric reads: every step's images for 32 episodes would take gigabytes
+            steps.append(td.select(("next", keys.DONE), ("next", EPISODE_SCORE), ("next", EPISODE_RETURN)).clone())
+            ended |= td["next", keys.DONE].squeeze(-1)
+            if ended.all():
                 break
             td = td_next
-    if np.isnan(score).any():  # the time limit ends every episode within MAX_STEPS; anything else is a bug
-        raise RuntimeError(f"{int(np.isnan(score).sum())} episodes did not end within {env.base_env.MAX_STEPS} steps")
-    return score, ret
+    first = first_episodes(torch.stack(steps, dim=1))
+    return first.score.double().numpy(), first.episode_return.double().numpy()
 
 
 def _policy(name: str, env: TransformedEnv, agent, state: dict, source: Path):
@@ -128,9 +129,7 @@ def evaluate_run(run_dir: str | os.PathLike, episodes: int = 32, seed: int = 2_0
         add_agent_transforms(env, agent)  # every policy gets the run's chain, so its saved state loads
         policy, exploration = _policy(name, env, agent, state, Path(run_dir) / "checkpoint.pt")
         env.transform.load_state_dict(state["env_transforms"])  # the run's normaliser statistics, then frozen
-        for cls in (StateNormTransform, ReturnScalingTransform):
-            if (transform := transform_of(env, cls)) is not None:
-                transform.freeze()
+        freeze_normalizers(env)
         score, ret = episode_results(env, policy, exploration, progress=name if progress else None)
         env.close()
         results[name] = {"score": score.tolist(), "return": ret.tolist(), **_moments("score", score),

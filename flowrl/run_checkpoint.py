@@ -2,7 +2,7 @@
 
 ``checkpoint.pt`` holds the agent, the optimiser, the normaliser statistics, the frame count and the RNG state,
 and since this format also the run's *identity* (``IDENTITY_KEYS``: the task and its kwargs, the input, the
-perception network, the rollout shape, the seed and the normalisers, resolved from the config that trained it),
+perception network (its name and, since model configs build it, its ``model.network``), the rollout shape, the seed and the normalisers, resolved from the config that trained it),
 the shapes of the agent's parameters and that config. ``resume=true`` refuses a config whose identity differs
 (the curves would mix two experiments) and applies the settings that may change (``ppo.lr`` and
 ``ppo.adam_eps`` to the loaded optimiser; every other one is read from the config each update), logging each
@@ -31,10 +31,10 @@ RUN_CONFIG = Path(".hydra") / "config.yaml"
 CHANGES_LOG = "changes.log"
 """One line per setting a resume changed, in the run directory."""
 
-IDENTITY_KEYS = ("env", "input", "model.perception", "ppo.num_envs", "ppo.steps_per_env", "ppo.normalize_state",
-                 "ppo.scale_reward", "seed")
+IDENTITY_KEYS = ("env", "input", "model.perception", "model.network", "ppo.num_envs", "ppo.steps_per_env",
+                 "ppo.normalize_state", "ppo.scale_reward", "seed")
 """Config keys a resume may not change: they define the experiment, the agent's shapes or the curves' x-axis."""
-AGENT_KEYS = ("env", "input", "model.perception")
+AGENT_KEYS = ("env", "input", "model.perception", "model.network")
 """The identity keys that decide which agent a checkpoint holds (all ``flowrl-eval`` needs to match)."""
 HEADLINE_KEYS = ("env.name", "input.name", "model.perception")
 """The identity keys a mismatch message names first (a new input also changes its transforms and image keys)."""

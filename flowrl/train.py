@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -23,13 +24,16 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.envs import ExplorationType, TransformedEnv, set_exploration_type
+from torchrl.envs import EnvBase, ExplorationType, TransformedEnv, set_exploration_type
 from torchrl.modules import set_recurrent_mode
 from tqdm import tqdm
 
 from flowrl import keys
 from flowrl.config_check import check_train_config
+from flowrl.envs import make_env
 from flowrl.errors import FlowrlUserError, RunExistsError, report_user_errors
+from flowrl.first_episode import first_episodes
+from flowrl.model_config import perception_network
 from flowrl.modules.actor_critic import ActorCritic, make_actor_critic, recurrent_env_transforms
 from flowrl.modules.trunk import resolve_precision
 from flowrl.ppo_loss import make_gae, make_ppo_loss
@@ -38,8 +42,7 @@ from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_ide
                                    load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
                                    write_run_config)
 from flowrl.run_logger import RunLogger, last_logged_step
-from flowrl.train_env import make_train_env, transform_of
-from flowrl.transforms import ReturnScalingTransform, StateNormTransform
+from flowrl.train_env import freeze_normalizers, make_train_env
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
 from flowrl.video import save_eval_video
 
@@ -55,17 +58,21 @@ class TrainingDivergedError(FlowrlUserError, RuntimeError):
     """The run stopped because its agent diverged; the message says which checkpoint (if any) is kept."""
 
 
-def build_env(cfg: DictConfig, num_envs: int, seed: int) -> TransformedEnv:
-    """The env of ``cfg`` (task, input mode, normalisation) with ``num_envs`` instances seeded from ``seed``."""
+def build_env(cfg: DictConfig, num_envs: int, seed: int,
+              make_base_env: Callable[..., EnvBase] = make_env) -> TransformedEnv:
+    """The env of ``cfg`` (task, input mode, normalisation) with ``num_envs`` instances seeded from ``seed``;
+    ``make_base_env`` builds the instances (``flowrl.train_env.make_train_env``)."""
     return make_train_env(cfg.env.name, num_envs, seed, frame_gap=cfg.env.frame_gap,
                           env_kwargs={**cfg.env.kwargs, **cfg.input.env_kwargs},
                           input_transforms=list(cfg.input.transforms), normalize_state=cfg.ppo.normalize_state,
-                          scale_reward=cfg.ppo.scale_reward, gamma=cfg.ppo.gamma, device=cfg.device)
+                          scale_reward=cfg.ppo.scale_reward, gamma=cfg.ppo.gamma, device=cfg.device,
+                          make_base_env=make_base_env)
 
 
 def build_agent(cfg: DictConfig, env: TransformedEnv) -> ActorCritic:
+    """The agent of ``cfg`` (its model's perception network, its input's image and state keys) for ``env``."""
     agent_kwargs = OmegaConf.to_container(cfg.input.agent, resolve=True)
-    return make_actor_critic(env.observation_spec, env.action_spec, perception=cfg.model.perception,
+    return make_actor_critic(env.observation_spec, env.action_spec, perception=perception_network(cfg.model),
                              precision=resolve_precision(cfg.model.precision, cfg.device), **agent_kwargs)
 
 
@@ -88,26 +95,34 @@ def episode_stats(data: TensorDictBase) -> dict[str, float]:
 
 @torch.no_grad()
 def evaluate(agent: ActorCritic, env: TransformedEnv, video_path: Path | None = None) -> dict[str, float]:
-    """Runs one deterministic episode (the Gaussian mean) per eval instance; returns their mean score and return."""
-    base = env.base_env
+    """Runs one deterministic episode (the Gaussian mean) per eval instance; returns their mean score and return.
+
+    The rollout always runs ``MAX_STEPS`` steps, past the instances' first episode ends (``flowrl.first_episode``):
+    the eval env lives through the run, so its later evaluations start where this one leaves its instances.
+    """
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.rollout(base.MAX_STEPS, agent.actor, break_when_any_done=False)
-    done = td["next", keys.DONE].squeeze(-1)
-    first_end = done.float().argmax(-1)  # each instance's first episode end (the time limit at the latest)
-    rows = torch.arange(done.shape[0])
-    metrics = {"eval/score": td["next", EPISODE_SCORE].squeeze(-1)[rows, first_end].mean().item(),
-               "eval/return": td["next", EPISODE_RETURN].squeeze(-1)[rows, first_end].mean().item()}
+        td = env.rollout(env.base_env.MAX_STEPS, agent.actor, break_when_any_done=False)
+    first = first_episodes(td)
+    metrics = {"eval/score": first.score.mean().item(), "eval/return": first.episode_return.mean().item()}
     if video_path is not None:
-        save_eval_video(video_path, td[0, : int(first_end[0]) + 1])
+        save_eval_video(video_path, td[0, : int(first.end[0]) + 1])
     return metrics
 
 
-def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
-          hydra_config: DictConfig | None = None) -> dict[str, float]:
+def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True, hydra_config: DictConfig | None = None, *,
+          on_iteration: Callable[[int, dict[str, float]], None] | None = None,
+          make_base_env: Callable[..., EnvBase] = make_env) -> dict[str, float]:
     """Trains the agent of ``cfg`` and returns the last metrics logged; everything is written under ``out_dir``.
 
     A fresh run records ``cfg`` (and ``hydra_config``, the launching command's Hydra config) in
     ``out_dir/.hydra/``; a resumed one checks it is the same run (``flowrl.run_checkpoint``) before it writes.
+
+    Args:
+        on_iteration: called as ``on_iteration(frames, metrics)`` at the end of every PPO iteration (collection,
+            advantages, updates, evaluation if due), once its metrics are logged and before its checkpoint is
+            saved: to time iterations (``bench/train.py``) or watch the metrics.
+        make_base_env: builds the task's instances of the training and eval envs, called as
+            ``flowrl.envs.make_env`` (the default) is (``flowrl.train_env.make_train_env``).
     """
     check_train_config(cfg)
     out_dir = Path(out_dir)
@@ -144,7 +159,7 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
     torch.manual_seed(cfg.seed)
 
     # Environment (a resumed run reseeds its envs past the episodes it has seen) and agent
-    env = build_env(cfg, ppo.num_envs, cfg.seed + frames)
+    env = build_env(cfg, ppo.num_envs, cfg.seed + frames, make_base_env)
     agent = build_agent(cfg, env)
     add_agent_transforms(env, agent)
     # One parameter list for actor and critic: they share the trunk (and, from scratch, the TinyFlowNet).
@@ -171,7 +186,7 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
     logger.resume_from(frames)
     eval_env = None
     if cfg.eval.episodes > 0:
-        eval_env = add_agent_transforms(build_env(cfg, cfg.eval.episodes, cfg.seed + 1_000_003), agent)
+        eval_env = add_agent_transforms(build_env(cfg, cfg.eval.episodes, cfg.seed + 1_000_003, make_base_env), agent)
 
     frames_per_batch = ppo.num_envs * ppo.steps_per_env
     policy = collection_policy(agent.actor, agent.value_head) if rollout_values else agent.actor
@@ -215,9 +230,11 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
         metrics["time/fps"] = data.numel() / (time.perf_counter() - started)
         if eval_env is not None and (frames % cfg.eval.every_frames < frames_per_batch or frames >= cfg.total_frames):
             video = out_dir / "videos" / f"eval_{frames:09d}.gif" if cfg.eval.video else None
-            freeze_like(eval_env, env)
+            freeze_normalizers(eval_env, like=env)
             metrics |= evaluate(agent, eval_env, video)
         logger.log_metrics(metrics, frames)
+        if on_iteration is not None:
+            on_iteration(frames, metrics)
         if "train/score" in metrics:
             bar.set_postfix(score=f"{metrics['train/score']:.1f}")
         if frames % cfg.checkpoint_every_frames < frames_per_batch or frames >= cfg.total_frames:
@@ -265,15 +282,6 @@ def minibatches(data: TensorDictBase, count: int, recurrent: bool):
         return [data[idx] for idx in torch.randperm(data.shape[0]).chunk(count)]
     flat = data.reshape(-1)
     return [flat[idx] for idx in torch.randperm(flat.shape[0]).chunk(count)]
-
-
-def freeze_like(eval_env: TransformedEnv, train_env: TransformedEnv) -> None:
-    """Gives the eval env the training env's current normaliser statistics, frozen (no updates from eval)."""
-    for cls in (StateNormTransform, ReturnScalingTransform):
-        source, target = transform_of(train_env, cls), transform_of(eval_env, cls)
-        if source is not None and target is not None:
-            target.load_stats_from(source)
-            target.freeze()
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ from flowrl import keys
 from flowrl import train as train_module
 from flowrl.evaluate import POLICIES, episode_results, evaluate_run, format_table, load_run
 from flowrl.plotting.runs import CONFIG
+from flowrl.train_env import freeze_normalizers
 
 TINY = ["ppo.num_envs=2", "ppo.steps_per_env=32", "total_frames=64", "eval.episodes=0", "checkpoint_every_frames=64"]
 
@@ -65,7 +66,7 @@ def test_the_agent_policy_scores_as_the_training_eval_does(run_dir):
     env.transform.load_state_dict(state["env_transforms"])
     train_env = train_module.build_env(cfg, 2, 0)
     train_env.transform.load_state_dict(state["env_transforms"])
-    train_module.freeze_like(env, train_env)
+    freeze_normalizers(env, like=train_env)
     reference = train_module.evaluate(agent, env)
     agent_result = summary["policies"]["agent"]
     assert agent_result["score_mean"] == pytest.approx(reference["eval/score"])

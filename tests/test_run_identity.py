@@ -126,6 +126,27 @@ def test_an_old_format_checkpoint_still_resumes_and_evaluates(run_copy, compose_
     assert curve_steps(run_copy) == [64, 128, 192]
 
 
+def test_a_run_that_chose_its_network_by_name_still_evaluates_and_resumes(run_copy, compose_train):
+    """Run directories from before model files built their network (``model.network``) name it only."""
+    config = OmegaConf.load(run_copy / RUN_CONFIG)
+    del config.model.network
+    OmegaConf.save(config, run_copy / RUN_CONFIG)
+    path = run_copy / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    for field in ("identity", "config"):
+        state[field] = {k: v for k, v in state[field].items() if not k.startswith("model.network")}
+    torch.save(state, path)
+    summary = evaluate_run(run_copy, episodes=2, seed=1, policies=["agent"], progress=False)
+    assert summary["frames"] == 64
+    other = compose_train("env=chaser2d", "input=image", "model=residual", *tiny(total_frames=128), "resume=true")
+    with pytest.raises(FlowrlUserError, match="holds another run — model.perception: 'nature' \\(the run\\)"):
+        train_module.train(other, run_copy, progress=False)
+    cfg = compose_train("env=chaser2d", "input=image", *tiny(total_frames=128), "resume=true")
+    train_module.train(cfg, run_copy, progress=False)
+    assert curve_steps(run_copy) == [64, 128]
+    assert "model.network._target_" in torch.load(path, weights_only=True)["identity"]
+
+
 def test_flowrl_eval_refuses_a_checkpoint_from_another_input(run_copy, compose_train, tmp_path):
     diff_run = tmp_path / "diff"
     train_module.train(compose_train("env=chaser2d", "input=diff", *tiny()), diff_run, progress=False)

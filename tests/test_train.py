@@ -49,6 +49,26 @@ def test_eval_logs_a_score_and_writes_a_video(compose_train, tmp_path):
     assert len(list((tmp_path / "videos").glob("eval_*.gif"))) == 1
 
 
+def test_on_iteration_sees_every_logged_iteration_and_make_base_env_builds_both_envs(compose_train, tmp_path):
+    from flowrl.envs import make_env
+
+    built, seen = [], []
+
+    def recording_make_env(task, **kwargs):
+        built.append(kwargs["num_envs"])
+        return make_env(task, **kwargs)
+
+    cfg = compose_train("env=chaser2d", "input=image", *TINY[:-2], "eval.episodes=2", "eval.every_frames=128",
+                        "checkpoint_every_frames=64")
+    metrics = train_module.train(cfg, tmp_path, progress=False, make_base_env=recording_make_env,
+                                 on_iteration=lambda frames, logged: seen.append((frames, dict(logged))))
+    assert built == [2, 2]  # the training env (ppo.num_envs) and the eval env (eval.episodes)
+    assert [frames for frames, _ in seen] == [64, 128]
+    assert seen[-1][1] == metrics and "eval/score" in metrics and "eval/score" not in seen[0][1]
+    logged = RunLogger(tmp_path, "logs").read_scalar("loss/loss_critic")
+    assert [(step, pytest.approx(value)) for step, value in logged] == [(f, m["loss/loss_critic"]) for f, m in seen]
+
+
 def test_resume_continues_frame_counts_and_csv_rows(compose_train, tmp_path):
     # The first run is "killed" after its 128-frame checkpoint, having logged a row at 192 that nobody kept.
     train_module.train(compose_train("env=chaser2d", "input=image", *TINY), tmp_path, progress=False)

@@ -1,8 +1,9 @@
 """make_actor_critic: the authors' PPO agent as TorchRL actor and critic sharing one trunk.
 
 The only place that reads env specs and tensordict keys for the agent. Every variant of the paper is a keyword
-of the factory: the perception CNN (``perception``), the LSTM agent (``lstm``), TinyFlowNet trained from scratch
-inside the agent (``flow_from_scratch``) and the input mode (``image_keys``: what is concatenated on channels).
+of the factory: the perception CNN (``perception``, the network's class or factory), the LSTM agent (``lstm``),
+TinyFlowNet trained from scratch inside the agent (``flow_from_scratch``) and the input mode (``image_keys``: what
+is concatenated on channels).
 
 Recurrent PPO data path (``lstm=True``):
 
@@ -20,7 +21,6 @@ Recurrent PPO data path (``lstm=True``):
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from functools import partial
 from typing import NamedTuple
 
 import torch
@@ -35,17 +35,9 @@ from torchrl.modules import IndependentNormal, LSTMModule, ProbabilisticActor, V
 from flowrl import keys
 from flowrl.modules.nature_cnn import NatureCNN
 from flowrl.modules.orthogonal_init import orthogonal_init_
-from flowrl.modules.residual_cnn import ResidualCNN
 from flowrl.modules.tinyflownet import TinyFlowNet
 from flowrl.modules.trunk import MIDDLE_UNITS, ActorCriticTrunk
-
-PERCEPTIONS: dict[str, Callable[..., nn.Module]] = {
-    "nature": NatureCNN,
-    "residual": partial(ResidualCNN, variant="code"),
-    "residual_paper": partial(ResidualCNN, variant="paper"),
-}
-"""Perception CNNs by name: the default Nature CNN (Table S1), the deep residual net as the code builds it
-(32/64 channels) and as Table S2 prints it (64/128). Each takes ``(in_channels, height=, width=, generator=)``."""
+from flowrl.spec_lookup import spec_of
 
 POLICY_GAIN = 0.01
 """Orthogonal gain of the policy-mean head."""
@@ -76,7 +68,7 @@ def make_actor_critic(
     image_keys: Sequence[NestedKey] = (keys.PIXELS,),
     image_scales: Sequence[float] | None = None,
     state_keys: Sequence[NestedKey] = (keys.STATE,),
-    perception: str = "nature",
+    perception: Callable[..., nn.Module] = NatureCNN,
     lstm: bool = False,
     flow_from_scratch: bool = False,
     flow_pair_keys: tuple[NestedKey, NestedKey] = (keys.PIXELS_PREV, keys.PIXELS),
@@ -102,7 +94,11 @@ def make_actor_critic(
         image_scales: one factor per image key; by default 1/255 for uint8 inputs and 1 for
             float inputs (already scaled by their transform).
         state_keys: vectors concatenated into the state branch (e.g. [normalised state, flow summary]).
-        perception: a name in ``PERCEPTIONS``.
+        perception: the perception CNN's class or factory, called as ``perception(in_channels, height=H,
+            width=W, generator=generator)``; the module it returns declares its feature size in ``out_features``.
+            ``NatureCNN`` (Table S1, the default), ``functools.partial(ResidualCNN, variant="code")`` (the deep
+            residual net as the code builds it, 32/64 channels) or ``variant="paper"`` (64/128, Table S2);
+            ``flowrl-train`` builds it from the model config (``flowrl.model_config``).
         lstm: replace the middle FC by a 64-unit LSTM; add ``recurrent_env_transforms(agent)`` to the env.
         flow_from_scratch: put a fresh TinyFlowNet (TF-default Glorot init) in the trunk, trained by the PPO
             loss: it sees [prev, cur] / 255 from ``flow_pair_keys`` and its full-resolution flow is concatenated
@@ -121,12 +117,14 @@ def make_actor_critic(
         >>> td["action"].shape, td["action_log_prob"].shape
         (torch.Size([2, 2]), torch.Size([2]))
     """
-    if perception not in PERCEPTIONS:
-        raise ValueError(f"unknown perception {perception!r}; expected one of {sorted(PERCEPTIONS)}")
+    if not callable(perception):  # e.g. a model name ("residual"), which only the model configs know
+        raise ValueError(f"perception {perception!r} is not a network: pass its class or factory (e.g. NatureCNN, "
+                         f"functools.partial(ResidualCNN, variant='paper')); flowrl-train builds it from "
+                         f"model.network")
     image_keys, state_keys = list(image_keys), list(state_keys)
     if not image_keys or not state_keys:
         raise ValueError("make_actor_critic needs at least one image key and one state key")
-    image_specs = [_spec(observation_spec, k) for k in image_keys]
+    image_specs = [spec_of(observation_spec, k, "make_actor_critic") for k in image_keys]
     if image_scales is None:
         image_scales = [_default_scale(k, s) for k, s in zip(image_keys, image_specs)]
     elif len(image_scales) != len(image_keys):
@@ -139,13 +137,13 @@ def make_actor_critic(
         raise ValueError(f"image keys {image_keys} differ in size {[tuple(s.shape[-2:]) for s in image_specs]}; "
                          "they are concatenated on channels and must share H and W")
     in_channels = sum(s.shape[-3] for s in image_specs)
-    state_dim = sum(_spec(observation_spec, k).shape[-1] for k in state_keys)
+    state_dim = sum(spec_of(observation_spec, k, "make_actor_critic").shape[-1] for k in state_keys)
     action_dim = action_spec.shape[-1]
 
     flow_net, pair_scales, pair_keys = None, (1 / 255, 1 / 255), []
     if flow_from_scratch:
         pair_keys = list(flow_pair_keys)
-        pair_specs = [_spec(observation_spec, k) for k in pair_keys]
+        pair_specs = [spec_of(observation_spec, k, "make_actor_critic") for k in pair_keys]
         if len(pair_keys) != 2 or pair_specs[0].shape[-3:] != pair_specs[1].shape[-3:]:
             raise ValueError(f"flow_pair_keys must be two keys of one image shape (previous, current), got {pair_keys}")
         if pair_specs[0].shape[-2:] != (height, width):
@@ -155,7 +153,7 @@ def make_actor_critic(
         flow_net = TinyFlowNet(2 * pair_specs[0].shape[-3], variant=flow_variant, generator=generator)
         in_channels += flow_net.out_channels
 
-    cnn = PERCEPTIONS[perception](in_channels, height=height, width=width, generator=generator)
+    cnn = perception(in_channels, height=height, width=width, generator=generator)
     trunk_net = ActorCriticTrunk(cnn, cnn.out_features, image_scales, state_dim, flow_net=flow_net,
                                  pair_scales=pair_scales, middle=not lstm, precision=precision,
                                  generator=generator)
@@ -206,13 +204,6 @@ def recurrent_env_transforms(agent: ActorCritic) -> list[Transform]:
     if agent.lstm is None:
         return []
     return [InitTracker(init_key=keys.IS_INIT), agent.lstm.make_tensordict_primer()]
-
-
-def _spec(observation_spec: Composite, key: NestedKey) -> TensorSpec:
-    if key not in observation_spec.keys(True, True):
-        raise ValueError(f"observation key {key!r} is not in the env's observation spec "
-                         f"{sorted(map(str, observation_spec.keys(True, True)))}; add the transform that makes it")
-    return observation_spec[key]
 
 
 def _default_scale(key: NestedKey, spec: TensorSpec) -> float:

@@ -1,4 +1,8 @@
-"""Small checks shared by flowrl's transforms: spec look-ups with actionable errors, image layout, chain order."""
+"""Small checks shared by flowrl's transforms: key arguments, image layout, reset keys, chain order.
+
+Spec look-ups (``spec_of``) are ``flowrl.spec_lookup``'s, shared with the agent builder; the transforms import it
+from here with the other helpers.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,11 @@ from collections.abc import Sequence
 
 import torch
 from tensordict.utils import NestedKey
-from torchrl.data import Composite, TensorSpec
+from torchrl.data import TensorSpec
 from torchrl.envs import Compose, Transform
 
 from flowrl import keys
+from flowrl.spec_lookup import spec_of  # noqa: F401  (the transforms import it from here with the helpers below)
 
 
 def key_list(keys_: Sequence[NestedKey] | NestedKey) -> list[NestedKey]:
@@ -62,15 +67,6 @@ def single_key(who: str, keys_: Sequence[NestedKey] | NestedKey, name: str, why:
     if len(keys_) != 1:
         raise ValueError(f"{who} takes exactly one of {name}, got {name}={keys_}: {why}")
     return keys_[0]
-
-
-def spec_of(spec: Composite, key: NestedKey, who: str) -> TensorSpec:
-    """``spec[key]``, or a KeyError naming the transform, the key and what the env offers."""
-    if key not in spec.keys(True, True):
-        available = sorted(map(str, spec.keys(True, True)))
-        raise KeyError(f"{who} reads {key!r}, which the env does not emit; it has {available} "
-                       f"(pass the right key to the transform or enable it on the env)")
-    return spec[key]
 
 
 def check_image_spec(spec: TensorSpec, key: NestedKey, who: str) -> None:

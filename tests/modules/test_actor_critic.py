@@ -1,6 +1,7 @@
 """The authors' PPO agent built by make_actor_critic: sizes, init, inputs, distribution, variants."""
 
 import math
+from functools import partial
 
 import pytest
 import torch
@@ -14,6 +15,7 @@ from torchrl.modules import set_recurrent_mode
 from flowrl import keys
 from flowrl.envs import make_env
 from flowrl.modules.actor_critic import make_actor_critic, recurrent_env_transforms
+from flowrl.modules.residual_cnn import ResidualCNN
 from flowrl.modules.tinyflownet import TinyFlowNet
 from flowrl.modules.trunk import ActorCriticTrunk
 from flowrl.ppo_loss import make_gae, make_ppo_loss
@@ -24,15 +26,6 @@ FLOAT_INPUTS = {keys.FLOW: 2, keys.FLOW_IMAGE: 5, keys.PIXELS_STACK: 6, keys.PIX
 
 def _gen(seed=0):
     return torch.Generator().manual_seed(seed)
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One torch thread: on the shared 2-core CI box the QRs of orthogonal init run ~20x slower on two."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
@@ -94,8 +87,9 @@ VARIANTS = {
     "flow": ({"image_keys": [keys.FLOW_IMAGE]}, _agent_count(*_nature(5)), 285_669),
     "flow_then_raw_pixels": ({"image_keys": [keys.FLOW, keys.PIXELS]}, _agent_count(*_nature(5)), 285_669),
     "flow_from_scratch": ({"flow_from_scratch": True}, 520_376 + _agent_count(*_nature(5)), 806_045),
-    "residual": ({"perception": "residual"}, _agent_count(*_residual(3)), 823_283),
-    "residual_paper": ({"perception": "residual_paper"}, _agent_count(*_residual(3, 64, 128)), 2_113_715),
+    "residual": ({"perception": partial(ResidualCNN, variant="code")}, _agent_count(*_residual(3)), 823_283),
+    "residual_paper": ({"perception": partial(ResidualCNN, variant="paper")}, _agent_count(*_residual(3, 64, 128)),
+                       2_113_715),
     "lstm": ({"lstm": True}, _agent_count(*_nature(3), lstm=True), 912_805),
 }
 
@@ -181,9 +175,9 @@ def test_same_generator_same_parameters_and_first_forward(obs_spec, env):
     assert torch.equal(a.critic(td.clone())[keys.STATE_VALUE], b.critic(td.clone())[keys.STATE_VALUE])
     # without a generator the global torch seed decides
     torch.manual_seed(3)
-    d = make_actor_critic(obs_spec, env.action_spec, perception="residual")
+    d = make_actor_critic(obs_spec, env.action_spec, perception=ResidualCNN)
     torch.manual_seed(3)
-    e = make_actor_critic(obs_spec, env.action_spec, perception="residual")
+    e = make_actor_critic(obs_spec, env.action_spec, perception=ResidualCNN)
     assert all(torch.equal(pd, pe) for pd, pe in zip(_params(d), _params(e)))
 
 
@@ -354,7 +348,7 @@ def test_value_head_in_the_loss_equals_the_full_critic(obs_spec, env):
 
 def test_bad_configurations_raise(obs_spec, env):
     spec, action = obs_spec, env.action_spec
-    with pytest.raises(ValueError, match="unknown perception 'impala'"):
+    with pytest.raises(ValueError, match="perception 'impala' is not a network: pass its class or factory"):
         make_actor_critic(spec, action, perception="impala")
     with pytest.raises(ValueError, match="'pixels_gray' is not in the env's observation spec"):
         make_actor_critic(spec, action, image_keys=["pixels_gray"])

@@ -21,15 +21,6 @@ def _gen(seed=0):
     return torch.Generator().manual_seed(seed)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One torch thread: on the shared 2-core CI box small QRs and convs run many times slower on two."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 @pytest.mark.parametrize("in_channels", [3, 5, 6])
 def test_nature_cnn_shape_and_parameter_count(in_channels):
     cnn = NatureCNN(in_channels, generator=_gen())
