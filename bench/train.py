@@ -1,8 +1,9 @@
 """End-to-end PPO training frames/s from pixels on Chaser2d: flowrl-train against stable-baselines3 PPO.
 
-Both sides train the same task with the same batch layout and PPO settings (the authors': 8 envs x 128
-steps, minibatch 256, 2 epochs, lr 1e-4, clip 0.2 with value clip 0.2, no entropy term, vf weight 0.5, grad-norm
-0.5, gamma 0.99, lambda 0.95, CPU) and render the same frames the same way:
+Both sides train the same task with the same batch layout and PPO settings, SB3's read from the composed config's
+``ppo`` (``sb3_ppo_kwargs``; the authors': 8 envs x 128 steps, minibatch 256, 2 epochs, lr 1e-4, clip 0.2 with
+value clip 0.2, no entropy term, vf weight 0.5, grad-norm 0.5, gamma 0.99, lambda 0.95, CPU) and render the same
+frames the same way:
 
 * ``base``: flowrl as ``flowrl-train env=chaser2d input=image`` runs it: ``flowrl.train.train`` on the composed
   ``train`` config with its defaults (``model.precision=auto``, ``ppo.values_from_rollout=true``; only evaluation,
@@ -17,21 +18,22 @@ steps, minibatch 256, 2 epochs, lr 1e-4, clip 0.2 with value clip 0.2, no entrop
   are sized like flowrl's (``cnn_output_dim=64``, one 64-unit tanh layer per head), so both sides do the same
   convolutions.
 
-Variants (``--variants``; what each runs: ``VARIANTS``) change one thing each, in the run's subprocess only:
-flowrl config overrides (``code_path`` is the pre-speed-up path: ``model.precision=float32
-ppo.values_from_rollout=false gl_threads=null``; ``float32``, ``critic_gae`` and ``gl_default`` undo one speed-up
-each), renderer/env patches (``low_poly``, ``parallel_env``) and SB3 setups (``sb3_gl_default``, ``sb3_default``,
-``sb3_cnn``, ``sb3_subproc``). Each flowrl row is compared with the SB3 run that renders like it
-(``SB3_OPPONENT``) and with ``base``. The trunk's single-image path and minibatches without ``next`` have no
-switch, so ``code_path`` keeps them: base / code_path is what the configurable speed-ups buy.
+Variants (``--variants``; what each runs: ``VARIANTS``) change one thing each, in the run's subprocess only: flowrl
+config overrides (``code_path`` is the pre-speed-up path: ``model.precision=float32 ppo.values_from_rollout=false
+gl_threads=null``; ``float32``, ``critic_gae`` and ``gl_default`` undo one speed-up each), other builders of the
+task's instances, given to ``train(make_base_env=...)`` (``low_poly``, ``parallel_env``) and SB3 setups
+(``sb3_gl_default``, ``sb3_default``, ``sb3_cnn``, ``sb3_subproc``). Each flowrl row is compared with the SB3 run
+that renders like it (``SB3_OPPONENT``) and with ``base``. The trunk's single-image path and minibatches without
+``next`` have no switch, so ``code_path`` keeps them: base / code_path is what the configurable speed-ups buy.
 
-Frames/s exclude start-up: every run is a fresh subprocess, each PPO iteration (collect 1024 frames, advantages,
-2 epochs of updates, logging) is time-stamped as it ends, and the rate is taken from the end of the first iteration
-to the end of the last. Runs are interleaved repeat by repeat (base, sb3, variants, then the next repeat) and
-ratios are taken within a repeat, so a shared, noisy machine affects both sides of a ratio alike; the table shows
-median [min-max] over repeats. Timings are reported, never asserted. ``--profile`` runs trainings under cProfile
-and splits the time into env step (physics, render, TorchRL overhead), policy inference during collection, GAE
-(its critic passes and its recursion), loss forward, backward, optimiser and the rest.
+Frames/s exclude start-up: every run is a fresh subprocess, each PPO iteration (collect 1024 frames, advantages, 2
+epochs of updates, logging) is time-stamped as it ends (flowrl: ``train(on_iteration=...)``; SB3: a callback), and
+the rate is taken from the end of the first iteration to the end of the last. Runs are interleaved repeat by repeat
+(base, sb3, variants, then the next repeat) and ratios are taken within a repeat, so a shared, noisy machine affects
+both sides of a ratio alike; the table shows median [min-max] over repeats. Timings are reported, never asserted.
+``--profile`` runs trainings under cProfile and splits the time into env step (physics, render, TorchRL overhead),
+policy inference during collection, GAE (its critic passes and its recursion), loss forward, backward, optimiser and
+the rest.
 
 Run: ``MUJOCO_GL=egl python bench/train.py [--frames 5120] [--repeats 3] [--threads 1 2] [--variants ...]
 [--profile] [--out PATH]``.
@@ -63,12 +65,7 @@ from _common import git_sha, positive_int, write_json  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "train.json"
 TASK, GYM_ID = "chaser2d", "flowrl/Chaser2d-v0"
-NUM_ENVS, STEPS_PER_ENV, BATCH_SIZE, EPOCHS = 8, 128, 256, 2
-FRAMES_PER_BATCH = NUM_ENVS * STEPS_PER_ENV
 TARGET_RATIO = 1.5
-SB3_PPO_KWARGS = dict(n_steps=STEPS_PER_ENV, batch_size=BATCH_SIZE, n_epochs=EPOCHS, learning_rate=1e-4,
-                      clip_range=0.2, clip_range_vf=0.2, ent_coef=0.0, vf_coef=0.5, max_grad_norm=0.5,
-                      gamma=0.99, gae_lambda=0.95, device="cpu", verbose=0)
 SB3_MATCHED_NETS = dict(net_arch=dict(pi=[64], vf=[64]), features_extractor_kwargs=dict(cnn_output_dim=64))
 FLOWRL_OVERRIDES = [f"env={TASK}", "input=image", "eval.episodes=0", "logger=csv",
                     "checkpoint_every_frames=100000000"]  # one checkpoint, at the end (after the last time stamp)
@@ -80,7 +77,7 @@ class Variant(NamedTuple):
     system: str  # "flowrl" or "sb3"
     description: str
     overrides: tuple[str, ...] = ()  # on top of FLOWRL_OVERRIDES; for SB3 they set its env kwargs and gl_threads
-    patches: tuple[str, ...] = ()  # renderer/env patches applied in the subprocess (PATCHES)
+    builders: tuple[str, ...] = ()  # how the task's instances are built (BUILDERS), flowrl only
 
 
 VARIANTS = {
@@ -98,10 +95,10 @@ VARIANTS = {
     "gl_default": Variant("flowrl", "base with gl_threads=null (LP_NUM_THREADS unset: Mesa's worker threads)",
                           ("gl_threads=null",)),
     "parallel_env": Variant("flowrl", "base with the 8 instances as ParallelEnv(2) of 4-instance batched envs (two "
-                            "rendering processes; the transforms stay on the outer env)", patches=("parallel_env",)),
+                            "rendering processes; the transforms stay on the outer env)", builders=("parallel_env",)),
     "low_poly": Variant("flowrl", "base with MuJoCo built-in meshes at 12 slices x 8 stacks instead of 28 x 16 "
                         "(changes ~20% of the pixels, mostly by a few levels: an image change, not a free "
-                        "speed-up; its sb3 opponent keeps 28 x 16)", patches=("low_poly",)),
+                        "speed-up; its sb3 opponent keeps 28 x 16)", builders=("low_poly",)),
     "sb3": Variant("sb3", "SB3 MultiInputPolicy, nets sized like flowrl's, DummyVecEnv, rendering like base (same "
                    "gymnasium registration, env kwargs and LP_NUM_THREADS)"),
     "sb3_gl_default": Variant("sb3", "sb3 with gl_threads=null (LP_NUM_THREADS unset; the opponent of code_path and "
@@ -110,7 +107,7 @@ VARIANTS = {
     "sb3_cnn": Variant("sb3", "SB3 CnnPolicy (SB3 defaults) on the pixels alone (state dropped), rendering as sb3"),
     "sb3_subproc": Variant("sb3", "sb3 with SubprocVecEnv (one process per env; the opponent of parallel_env)"),
 }
-PATCHES = ("parallel_env", "low_poly")
+BUILDERS = ("parallel_env", "low_poly")
 PARALLEL_WORKERS = 2
 LOW_POLY = (12, 8)
 """(numslices, numstacks) of the low_poly variant; MuJoCo's defaults are (28, 16)."""
@@ -133,6 +130,23 @@ def compose_train_config(overrides=()):
 def gl_environment(cfg) -> dict[str, str]:
     """The LP_NUM_THREADS that ``flowrl-train``'s main() sets from ``gl_threads`` (none where it is null)."""
     return {} if cfg.gl_threads is None else {"LP_NUM_THREADS": str(cfg.gl_threads)}
+
+
+def frames_per_batch(ppo) -> int:
+    """Frames one PPO iteration collects under the config's ``ppo`` (8 envs x 128 steps = 1024 by default)."""
+    return ppo.num_envs * ppo.steps_per_env
+
+
+def sb3_ppo_kwargs(ppo) -> dict:
+    """SB3 ``PPO``'s settings for flowrl's ``cfg.ppo``: the same rollout, minibatches, epochs, optimiser, clips."""
+    return dict(n_steps=ppo.steps_per_env, batch_size=frames_per_batch(ppo) // ppo.minibatches,
+                n_epochs=ppo.epochs, learning_rate=ppo.lr, clip_range=ppo.clip_epsilon, clip_range_vf=ppo.clip_value,
+                ent_coef=0.0,  # flowrl's loss has no entropy term (flowrl.ppo_loss)
+                # The code's vf_coef (0.5), as this benchmark has always given SB3: flowrl's critic_coeff is it times
+                # the code's 1/2 on the squared error. SB3's loss has no 1/2, so its value term weighs twice
+                # flowrl's; the work per update, which is what is timed, is the same.
+                vf_coef=2 * ppo.critic_coeff,
+                max_grad_norm=ppo.max_grad_norm, gamma=ppo.gamma, gae_lambda=ppo.lmbda, device="cpu", verbose=0)
 
 
 # ====================================================================== in the subprocess: time stamps
@@ -163,65 +177,73 @@ class Stamps:
             self._children[child.pid] = max(self._children.get(child.pid, 0.0), _cpu_seconds_of(child.pid))
         self.cpu.append(time.process_time() + sum(self._children.values()))
 
-    def summary(self, started: float) -> dict:
+    def summary(self, started: float, batch_frames: int) -> dict:
         if len(self.wall) < 2:
             raise RuntimeError(f"only {len(self.wall)} PPO iteration(s) ran; pass --frames of at least "
-                               f"{2 * FRAMES_PER_BATCH} so that one is timed after the first")
-        timed_frames = (len(self.wall) - 1) * FRAMES_PER_BATCH
+                               f"{2 * batch_frames} so that one is timed after the first")
+        timed_frames = (len(self.wall) - 1) * batch_frames
         wall, cpu = self.wall[-1] - self.wall[0], self.cpu[-1] - self.cpu[0]
         return {"fps": timed_frames / wall, "fps_per_cpu_s": timed_frames / cpu, "timed_frames": timed_frames,
                 "timed_wall_s": wall, "timed_cpu_s": cpu, "first_iteration_end_s": self.wall[0] - started,
                 "iteration_s": [b - a for a, b in zip(self.wall, self.wall[1:])]}
 
 
-# ====================================================================== renderer/env patches
-def _patch_low_poly(report: dict) -> None:
-    """Coarser built-in geom meshes, set on the task's model as it is loaded: MuJoCo tessellates spheres, capsules
-    and cylinders from ``vis.quality`` when its GL context is made, and any other renderer reads them there too."""
+# ====================================================================== builders of the task's instances
+def _low_poly_builder(report: dict):
+    """A ``make_env`` whose Chaser2d has coarser built-in geom meshes: MuJoCo tessellates spheres, capsules and
+    cylinders from the model's ``vis.quality`` when a renderer is made, so the model is changed as it is loaded
+    (``FlowMujocoEnv``'s ``_load_model`` hook, for task subclasses), before the env makes its renderers."""
+    import mujoco
+
     from flowrl.envs.chaser2d import Chaser2dEnv
 
-    load_model = Chaser2dEnv._load_model
-    report["low_poly_models"] = 0  # checked after the run: a patch that never fired would measure base
+    report["low_poly_models"] = 0  # checked after the run: a builder that was never called would measure base
+    xml = Path(inspect.getfile(Chaser2dEnv)).with_name(Chaser2dEnv.XML)  # the task's MJCF, beside its module
 
-    def low_poly_load_model(self):
-        model = load_model(self)
-        model.vis.quality.numslices, model.vis.quality.numstacks = LOW_POLY
-        report["low_poly_models"] += 1
-        return model
+    class LowPolyChaser2dEnv(Chaser2dEnv):
+        def _load_model(self) -> mujoco.MjModel:
+            model = mujoco.MjModel.from_xml_path(str(xml))
+            model.vis.quality.numslices, model.vis.quality.numstacks = LOW_POLY
+            report["low_poly_models"] += 1
+            return model
 
-    Chaser2dEnv._load_model = low_poly_load_model
+    def make_low_poly_env(task, num_envs=1, seed=None, device="cpu", **task_kwargs):
+        if task != TASK:
+            raise ValueError(f"low_poly builds {TASK} only, not {task!r}")
+        return LowPolyChaser2dEnv(num_envs=num_envs, seed=seed, device=device, **task_kwargs)
+
+    return make_low_poly_env
 
 
-def _patch_parallel_env(threads: int) -> None:
-    """The 8 instances as ParallelEnv(2) of 4-instance batched envs: two processes render at once."""
+def _parallel_builder(make_env, threads: int):
+    """A ``make_env`` that builds the instances as ParallelEnv(2) of half-size batched ``make_env`` envs: two
+    processes render at once."""
     import functools
 
     from torchrl.envs import ParallelEnv
 
-    import flowrl.train_env as train_env
-
-    make_env = train_env.make_env
-
-    def parallel_make_env(task, num_envs, seed, device="cpu", **kwargs):
+    def make_parallel_env(task, num_envs=1, seed=None, device="cpu", **task_kwargs):
         workers = PARALLEL_WORKERS if num_envs % PARALLEL_WORKERS == 0 else 1
         per_worker = num_envs // workers
         # Worker w runs instances seed + w * per_worker + i: the seeds of the one-process env, in the same order.
         # The workers inherit this process's environment, LP_NUM_THREADS included.
-        return ParallelEnv(workers, functools.partial(make_env, task, num_envs=per_worker, device=device, **kwargs),
+        return ParallelEnv(workers, functools.partial(make_env, task, num_envs=per_worker, device=device,
+                                                      **task_kwargs),
                            create_env_kwargs=[{"seed": seed + w * per_worker} for w in range(workers)],
                            mp_start_method="spawn", num_threads=threads)
 
-    train_env.make_env = parallel_make_env
+    return make_parallel_env
 
 
-def _apply_patches(names, report: dict, threads: int = 1) -> None:
-    for name in names:
-        if name == "low_poly":
-            _patch_low_poly(report)
-        elif name == "parallel_env":
-            _patch_parallel_env(threads)
-        else:
-            raise ValueError(f"unknown patch {name!r}; expected one of {list(PATCHES)}")
+def instance_builder(names, report: dict, threads: int = 1):
+    """The ``make_base_env`` for ``flowrl.train.train`` that the builders ``names`` make (``make_env`` for none)."""
+    from flowrl.envs import make_env
+
+    unknown = [name for name in names if name not in BUILDERS]
+    if unknown:
+        raise ValueError(f"unknown builder(s) {unknown}; expected some of {list(BUILDERS)}")
+    builder = _low_poly_builder(report) if "low_poly" in names else make_env
+    return _parallel_builder(builder, threads) if "parallel_env" in names else builder
 
 
 # ====================================================================== in the subprocess: one training run
@@ -241,25 +263,20 @@ def run_flowrl(variant: str, frames: int, threads: int, seed: int, profiler: cPr
 
     torch.set_num_threads(threads)
     report: dict = {}
-    _apply_patches(VARIANTS[variant].patches, report, threads=threads)
+    make_base_env = instance_builder(VARIANTS[variant].builders, report, threads=threads)
     stamps = Stamps()
-    log_metrics = flowrl_train.RunLogger.log_metrics
-
-    def stamped_log_metrics(self, metrics, step):  # train() logs once per PPO iteration, after the updates
-        log_metrics(self, metrics, step)
-        stamps.stamp()
-
-    flowrl_train.RunLogger.log_metrics = stamped_log_metrics
     cfg = compose_train_config([*VARIANTS[variant].overrides, f"total_frames={frames}", f"seed={seed}",
                                 f"threads={threads}"])
     _check_gl_environment(cfg)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out_dir, _profiling(profiler):
-        metrics = flowrl_train.train(cfg, out_dir, progress=False)
+        # train() calls on_iteration once per PPO iteration, once its metrics are logged
+        metrics = flowrl_train.train(cfg, out_dir, progress=False, on_iteration=lambda frames, metrics: stamps.stamp(),
+                                     make_base_env=make_base_env)
     if report.get("low_poly_models") == 0:
-        raise RuntimeError(f"low_poly changed nothing: no {TASK} model was loaded through Chaser2dEnv._load_model, "
-                           "so the run would measure base under another name")
-    return {**stamps.summary(started), "wall_s": time.perf_counter() - started, **report,
+        raise RuntimeError(f"low_poly changed nothing: no low-poly {TASK} model was loaded, so the run would "
+                           "measure base under another name")
+    return {**stamps.summary(started, frames_per_batch(cfg.ppo)), "wall_s": time.perf_counter() - started, **report,
             "precision": resolve_precision(cfg.model.precision, cfg.device),
             "values_from_rollout": bool(cfg.ppo.values_from_rollout),
             "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"), "final_metrics": metrics}
@@ -316,20 +333,22 @@ def run_sb3(variant: str, frames: int, threads: int, seed: int, profiler: cProfi
 
     vec_class = SubprocVecEnv if variant == "sb3_subproc" else DummyVecEnv
     started = time.perf_counter()
-    venv = vec_class([make(i) for i in range(NUM_ENVS)])
-    venv = VecNormalize(venv, norm_obs=not pixels_only, norm_reward=True, norm_obs_keys=None if pixels_only else
-                        ["state"], clip_obs=10.0, clip_reward=10.0, gamma=SB3_PPO_KWARGS["gamma"])
+    venv = vec_class([make(i) for i in range(cfg.ppo.num_envs)])
+    # flowrl's StateNormTransform and ReturnScalingTransform, as the config switches them
+    venv = VecNormalize(venv, norm_obs=cfg.ppo.normalize_state and not pixels_only, norm_reward=cfg.ppo.scale_reward,
+                        norm_obs_keys=None if pixels_only else ["state"], clip_obs=10.0, clip_reward=10.0,
+                        gamma=cfg.ppo.gamma)
     policy = "CnnPolicy" if pixels_only else "MultiInputPolicy"
     policy_kwargs = SB3_MATCHED_NETS if variant in SB3_MATCHED else None
-    model = PPO(policy, venv, seed=seed, policy_kwargs=policy_kwargs, **SB3_PPO_KWARGS)
+    model = PPO(policy, venv, seed=seed, policy_kwargs=policy_kwargs, **sb3_ppo_kwargs(cfg.ppo))
     try:
         with _profiling(profiler):
             model.learn(total_timesteps=frames, callback=StampIterations())
     finally:
         venv.close()
     params = sum(p.numel() for p in model.policy.parameters())
-    return {**stamps.summary(started), "wall_s": time.perf_counter() - started, "parameters": params,
-            "env_kwargs": env_kwargs, "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS")}
+    return {**stamps.summary(started, frames_per_batch(cfg.ppo)), "wall_s": time.perf_counter() - started,
+            "parameters": params, "env_kwargs": env_kwargs, "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS")}
 
 
 @contextlib.contextmanager
@@ -546,13 +565,13 @@ def _metadata(args: argparse.Namespace) -> dict:
 
     defaults = compose_train_config()
     return {"date": datetime.datetime.now().isoformat(timespec="seconds"), "command": " ".join(sys.argv),
-            "git_sha": git_sha(), "frames_per_run": args.frames, "frames_per_batch": FRAMES_PER_BATCH,
+            "git_sha": git_sha(), "frames_per_run": args.frames, "frames_per_batch": frames_per_batch(defaults.ppo),
             "repeats": args.repeats, "threads": args.threads, "variant_threads": args.variant_threads,
             "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
             "torch": torch.__version__, "torchrl": torchrl.__version__, "mujoco": mujoco.__version__,
             "stable_baselines3": stable_baselines3.__version__,
             "tensordict": importlib.metadata.version("tensordict"), "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
-            "flowrl_overrides": FLOWRL_OVERRIDES, "sb3_ppo_kwargs": SB3_PPO_KWARGS,
+            "flowrl_overrides": FLOWRL_OVERRIDES, "sb3_ppo_kwargs": sb3_ppo_kwargs(defaults.ppo),
             "sb3_matched_policy_kwargs": SB3_MATCHED_NETS,
             "variant_overrides": {k: list(v.overrides) for k, v in VARIANTS.items() if v.overrides},
             "model_precision_default": defaults.model.precision,
@@ -567,9 +586,10 @@ def _metadata(args: argparse.Namespace) -> dict:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
+    batch = frames_per_batch(compose_train_config().ppo)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=positive_int, default=5 * FRAMES_PER_BATCH,
-                        help=f"frames per training run (a multiple of {FRAMES_PER_BATCH}; the first batch is untimed)")
+    parser.add_argument("--frames", type=positive_int, default=5 * batch,
+                        help=f"frames per training run (a multiple of {batch}; the first batch is untimed)")
     parser.add_argument("--repeats", type=positive_int, default=3, help="interleaved repeats of every run")
     parser.add_argument("--threads", type=positive_int, nargs="+", default=[1, 2],
                         help="torch threads for the flowrl-vs-sb3 rows")
@@ -588,8 +608,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.child:
         return args
-    if args.frames % FRAMES_PER_BATCH or args.frames < 2 * FRAMES_PER_BATCH:
-        parser.error(f"--frames must be a multiple of {FRAMES_PER_BATCH} and at least {2 * FRAMES_PER_BATCH} "
+    if args.frames % batch or args.frames < 2 * batch:
+        parser.error(f"--frames must be a multiple of {batch} and at least {2 * batch} "
                      f"(one untimed batch, then timed ones); got {args.frames}")
     unknown = [v for v in args.variants + args.profile_variants if v not in VARIANTS]
     if unknown:
