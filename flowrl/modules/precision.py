@@ -2,9 +2,10 @@
 
 ``resolve_precision("auto")`` is ``"bf16"`` (CPU bf16 autocast with channels-last tensors) on a CPU whose oneDNN
 has native bf16 kernels (AVX512-BF16 or AMX) and ``"float32"`` everywhere else: without those units CPU autocast
-emulates bf16 and runs a TinyFlowNet ~14x slower than float32 (README "Performance"); on GPUs float32 is kept, as
-the authors ran. The perception CNN (``model.precision``), ``FlowTransform``, the from-scratch flow agent,
-``flowrl-flow-eval``, the flow-training validation and the benchmarks all resolve their precision here.
+emulates bf16 and runs a TinyFlowNet ~14x slower than float32 (bench/README.md, "TinyFlowNet inference and bf16");
+on GPUs float32 is kept, as the authors ran. The perception CNN (``model.precision``), ``FlowTransform``, the
+from-scratch flow agent, ``flowrl-flow-eval``, the flow-training validation and the benchmarks all resolve their
+precision here.
 """
 
 from __future__ import annotations
