@@ -9,6 +9,8 @@ from hydra import compose, initialize_config_dir
 
 from flowrl.config import CONFIG_DIR
 
+pytest_plugins = ["_arm2d_fixtures"]  # `make` and `arm2d` of tests/envs and tests/render (tests/_arm2d_fixtures.py)
+
 
 @pytest.fixture
 def compose_train():

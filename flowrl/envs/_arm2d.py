@@ -71,13 +71,6 @@ class Arm2dEnv(FlowMujocoEnv):
         xpos = self.physics[i].xpos
         return math.dist(xpos[self._fingertip], xpos[self._target])  # scalar maths: ~5x cheaper than numpy here
 
-    def target_position(self, i: int) -> np.ndarray:
-        """Returns the ball's (x, y) in metres (equal to its slide joints' qpos)."""
-        return self.physics[i].qpos[self._target_qpos].copy()
-
-    def target_velocity_xy(self, i: int) -> np.ndarray:
-        return self.physics[i].qvel[self._target_qvel].copy()
-
     def shaping(self, distance: float) -> float:
         """The authors' dense reward: cosine tolerance with bounds (0, 0.009) and margin 0.3.
 
@@ -134,15 +127,10 @@ class Arm2dEnv(FlowMujocoEnv):
         return {keys.OBJECT_POSITION: Unbounded(shape=shape, device=self.device),
                 keys.OBJECT_VELOCITY: Unbounded(shape=shape, device=self.device)}
 
-    def _robot_state(self, i: int) -> np.ndarray:
-        """[cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y]."""
-        data = self.physics[i]
-        q, dq = data.qpos[self._arm_qpos], data.qvel[self._arm_qvel]
-        return np.concatenate([np.cos(q), np.sin(q), dq, data.xpos[self._fingertip, :2]])
-
     def _observations(self) -> dict[str, torch.Tensor]:
-        """``_robot_state`` of every instance and the ball's position and velocity, from one pass over the
-        instances' qpos and qvel (a per-instance loop costs ~15 us an instance)."""
+        """``state`` = [cos q0, cos q1, sin q0, sin q1, dq0, dq1, fingertip x, fingertip y] of every instance, and
+        the ball's position and velocity, from one pass over the instances' qpos and qvel (instead of the
+        per-instance ``_robot_state``, whose loop costs ~15 us an instance)."""
         qpos, qvel = np.array([d.qpos for d in self.physics]), np.array([d.qvel for d in self.physics])
         q, dq = qpos[:, self._arm_qpos], qvel[:, self._arm_qvel]
         tip = np.array([d.xpos[self._fingertip] for d in self.physics])[:, :2]

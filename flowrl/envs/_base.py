@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+from collections.abc import Hashable
 from pathlib import Path
 from typing import ClassVar
 
@@ -16,14 +17,14 @@ from torchrl.envs import EnvBase
 
 from flowrl import keys
 from flowrl.errors import FlowrlUserError
-from flowrl.envs import _render
-from flowrl.envs._raster2d import Raster2dRenderer
-from flowrl.envs._raster2d_flow import RasterFlow
-from flowrl.envs._render import CameraRenderer
-from flowrl.flow.ground_truth import GroundTruthFlow
+from flowrl.render import RENDERERS as RENDERER_CLASSES
+from flowrl.render import MujocoRenderer, Renderer
+from flowrl.render.quality import render_quality as quality_preset  # the name `render_quality` is the kwarg's
 
-RENDERERS = ("auto", "mujoco", "raster")
-"""Values of the ``renderer`` kwarg."""
+RENDERERS = ("auto", *RENDERER_CLASSES)
+"""Values of the ``renderer`` kwarg: ``"auto"`` or a renderer's name (``"mujoco"``, ``"raster"``)."""
+REQUIRED_CONSTANTS = ("STATE_DIM", "ACTION_DIM")
+"""Class constants a task must set (``XML`` too, unless it overrides ``_load_model``)."""
 HIGH_RES_SIZE = 512
 """Side of the high-resolution renders (the authors' ``add_high_res_output``)."""
 UNSTABLE_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL) + 1)
@@ -61,12 +62,32 @@ class FlowMujocoEnv(EnvBase):
     own generator seeded with ``seed + i`` (as the authors seeded worker ``i``), so a trajectory does
     not depend on how many envs share the batch.
 
-    A task subclass declares class constants and must implement three hooks on one instance ``i``:
-    ``_initialize_episode(i)`` (sample the initial state into ``self.physics[i]``),
-    ``_advance(i, action) -> StepOutcome`` (task logic plus the physics step) and
-    ``_robot_state(i) -> np.ndarray``. Optional hooks (see "task hooks" below) add task-specific observation
-    keys (``_extra_specs``, ``_extra_observations``) or read every instance at once (``_observations``,
-    ``_robot_states``).
+    A task is a subclass with its class constants (``XML``, ``STATE_DIM``, ``ACTION_DIM``; the others below have
+    defaults), its MJCF file and the required hooks; instance ``i``'s physics is ``self.physics[i]`` and its
+    generator ``self.rngs[i]``. Construction raises ``TypeError`` naming whatever required part is missing.
+
+    Required hooks:
+
+    * ``_initialize_episode(i)``: at each reset of instance ``i``, after ``mj_resetData``: samples its initial
+      state (and calls ``mj_forward`` if the first frame should show it).
+    * ``_advance(i, action) -> StepOutcome``: once per env step and instance, before the frame is drawn: the task
+      logic around the physics step (``mj_step``), and the reward, score and termination it leads to.
+    * ``_robot_state(i) -> np.ndarray``: after every reset and step (through ``_observations``): instance ``i``'s
+      ``state`` observation, ``STATE_DIM`` values. Not needed where the task overrides ``_observations``.
+
+    Optional hooks, with their defaults:
+
+    * ``_load_model() -> MjModel``: once, at construction: compiles the model (the file ``XML``).
+    * ``_extra_specs() -> dict``: once, at construction: specs (with the batch dim) of task-specific observation
+      keys (none).
+    * ``_extra_observations() -> dict``: after every reset and step: the values of those keys (none).
+    * ``_observations() -> dict``: after every reset and step: ``state`` and the extra keys of every instance
+      (``_robot_state`` per instance and ``_extra_observations``; override to read the instances once for both).
+    * ``_background_key(i) -> Hashable``: before every frame of instance ``i`` is drawn: which look of a scene
+      that varies between instances it shows (0: the scene has one look).
+    * ``_paint_background(model, key)``: when a renderer is about to draw background ``key`` and shows
+      another: edits ``model``'s textures so that it shows ``key`` (no-op). The renderer decides when and on
+      which copy of the model (:mod:`flowrl.render.base`, "Scene variants").
 
     Args:
         num_envs: physics instances in the batch.
@@ -82,20 +103,21 @@ class FlowMujocoEnv(EnvBase):
         gt_flow: also emit ``flow_gt``, the exact backward flow from the current frame to the frame
             ``frame_gap`` steps back, computed from the simulator. Two paths compute the same field
             (``env.gt_flow_source`` records which): ``"raster"`` for the tasks with ``RASTER = True`` unless
-            ``renderer="mujoco"`` (:class:`~flowrl.envs._raster2d_flow.RasterFlow`: from the raster renderer's own
+            ``renderer="mujoco"`` (:class:`~flowrl.render.raster_flow.RasterFlow`: from the raster renderer's own
             ray tests, which know the geom and surface point of every moving pixel; whatever the render quality),
-            else ``"mujoco"`` (:class:`~flowrl.flow.ground_truth.GroundTruthFlow`: from MuJoCo segmentation and
+            else ``"mujoco"`` (:class:`~flowrl.render.segmentation_flow.GroundTruthFlow`: from MuJoCo segmentation and
             depth, one more OpenGL pass per instance and camera). Over random states the two agree within
             0.005-0.014 px EPE on the moving pixels, 0.06-0.07% of which (silhouette pixels the two rasterisers
-            cover differently) disagree (tests/envs/test_raster2d_flow.py).
+            cover differently) disagree (tests/render/test_raster_flow.py). Each renderer provides its own
+            (``exact_backward_flow``); the 2D tasks' ``render_quality="paper"`` keeps a raster renderer for it.
         renderer: who draws ``pixels``. ``"mujoco"``: MuJoCo's OpenGL renderer. ``"raster"``:
-            :class:`~flowrl.envs._raster2d.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
+            :class:`~flowrl.render.raster.Raster2dRenderer`, which draws MuJoCo's ``"fast"`` image of the 2D
             tasks without OpenGL per frame: MuJoCo renders the static scene once, then numpy draws the moving
             spheres and capsules per frame as MuJoCo's meshes and per-vertex lighting would, all instances in
             one call (about a tenth of MuJoCo's time per frame on Mesa llvmpipe in a batch of 8, bench/README.md
             measures both). Only for tasks with ``RASTER = True`` and ``render_quality="fast"`` (``ValueError``
             otherwise). ``"auto"`` (default): ``"raster"`` where allowed, else ``"mujoco"``; chosen because
-            over random states (tests/envs/test_raster2d.py) 99.9% of the moving objects' pixels equal MuJoCo's
+            over random states (tests/render/test_raster.py) 99.9% of the moving objects' pixels equal MuJoCo's
             in Chaser2d and Catcher2d (the rest are edge pixels that the two rasterisers' sub-pixel rules
             decide differently) and 98% in the multi-texture task (MuJoCo's mipmapped cube-map lookup blends
             the ball's texture faces near a seam; up to ~30 grey levels on a pixel or two), while the static
@@ -104,7 +126,7 @@ class FlowMujocoEnv(EnvBase):
     """
 
     XML: ClassVar[str]
-    """MJCF file name, beside the task's module."""
+    """The task's MJCF file: a path relative to the directory of the task's module (or an absolute one)."""
     CAMERAS: ClassVar[tuple[str, ...]] = ("fixed",)
     """Cameras concatenated on the channel axis, in this order."""
     MAX_STEPS: ClassVar[int] = 250
@@ -131,12 +153,13 @@ class FlowMujocoEnv(EnvBase):
         gt_flow: bool = False,
         renderer: str = "auto",
     ):
+        _check_task(self)
         frame_gap = self.DEFAULT_FRAME_GAP if frame_gap is None else frame_gap
         _check_positive_int("num_envs", num_envs)
         _check_positive_int("frame_gap", frame_gap)
         _check_positive_int("render_size", render_size)
-        quality = _render.render_quality(render_quality)
-        use_raster = self._use_raster(renderer, render_quality)
+        quality = quality_preset(render_quality)
+        drawer = self._renderer_name(renderer, render_quality)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.num_envs, self.frame_gap, self.render_size = num_envs, frame_gap, render_size
         self.model = self._load_model()
@@ -144,50 +167,48 @@ class FlowMujocoEnv(EnvBase):
         # Live views of each instance's warning counters (numpy views of MjData: reading one is ~10x cheaper than
         # going through data.warning every step)
         self._warning_counts = [data.warning.number for data in self.physics]
-        if use_raster:
-            self._renderer = Raster2dRenderer(self.model, render_size, quality, self._paint_background)
-        else:
-            self._renderer = CameraRenderer(self.model, render_size, quality)
-        self.renderer = "raster" if use_raster else "mujoco"
-        self._high_res_renderer = CameraRenderer(self.model, HIGH_RES_SIZE, quality) if high_res else None
+        self._renderer: Renderer = RENDERER_CLASSES[drawer](self.model, render_size, quality, self._paint_background)
+        self.renderer = drawer
+        self._high_res_renderer = self._make_high_res_renderer(quality) if high_res else None
         self._steps = np.zeros(num_envs, dtype=np.int64)
         # The current frames as `pixels` lays them out (cameras' RGB channels first, in CAMERAS order): the
-        # raster renderer draws into them directly, so an output is one copy of them and not a transposition.
+        # renderer draws into them directly, so an output is one copy of them and not a transposition.
         self._frames = np.zeros((num_envs, 3 * len(self.CAMERAS), render_size, render_size), dtype=np.uint8)
-        self._gl_frame = np.empty((render_size, render_size, 3), np.uint8)  # what a GL renderer reads back
         self._emit_high_res = bool(high_res)
         # history[:, 0] is the frame frame_gap steps back, history[:, -1] the current one.
         self._history = np.zeros((num_envs, frame_gap + 1, *self._frames.shape[1:]), np.uint8) if prev_pixels else None
         self._make_specs(high_res, prev_pixels)
         self._flow, self._flow_renderer = None, None
         self.gt_flow_source = None
-        """Who computes ``flow_gt``: ``"raster"`` (analytic, :class:`RasterFlow`), ``"mujoco"`` or None (no gt_flow)."""
-        if gt_flow and self.RASTER and renderer != "mujoco":
-            geometry = self._renderer
-            if not use_raster:  # e.g. render_quality="paper": MuJoCo draws the RGB, the raster only the geometry
-                geometry = Raster2dRenderer(self.model, render_size, _render.render_quality("fast"))
-                self._flow_renderer = geometry
-            self._flow, self.gt_flow_source = RasterFlow(geometry, self.CAMERAS, frame_gap, num_envs), "raster"
-        elif gt_flow:
-            self._flow = GroundTruthFlow(self.model, self.CAMERAS, render_size, frame_gap, num_envs, self._renderer)
-            self.gt_flow_source = "mujoco"
+        """Whose exact flow ``flow_gt`` is: ``"raster"`` (analytic), ``"mujoco"`` or None (no gt_flow)."""
         if gt_flow:
+            flow_renderer = self._renderer
+            self.gt_flow_source = "raster" if self.RASTER and renderer != "mujoco" else "mujoco"
+            if flow_renderer.name != self.gt_flow_source:
+                # render_quality="paper" on a 2D task: MuJoCo draws the RGB, a raster renderer the geometry
+                # (its fragments do not depend on the quality of the RGB image)
+                flow_renderer = self._flow_renderer = RENDERER_CLASSES[self.gt_flow_source](
+                    self.model, render_size, quality_preset("fast"))
+            self._flow = flow_renderer.exact_backward_flow(self.CAMERAS, frame_gap, num_envs)
             self.observation_spec[keys.FLOW_GT] = Unbounded(shape=self._flow.flow.shape, device=self.device)
         self._set_seed(seed)
 
     @classmethod
-    def _use_raster(cls, renderer: str, render_quality: str) -> bool:
+    def _renderer_name(cls, renderer: str, render_quality: str) -> str:
+        """Who draws ``pixels`` (a key of ``flowrl.render.RENDERERS``), or a one-line error for a choice that cannot."""
         if renderer not in RENDERERS:
             raise ValueError(f"unknown renderer {renderer!r}; expected one of {list(RENDERERS)}")
         if renderer == "raster" and not cls.RASTER:
-            from flowrl.envs import TASKS  # the registry imports this module
+            from flowrl.envs import TASKS  # the registry imports every task module, hence this one
 
             supported = sorted(name for name, task in TASKS.items() if task.RASTER)
             raise ValueError(f"renderer='raster' supports only the tasks {supported}; use renderer='mujoco'")
         if renderer == "raster" and render_quality != "fast":
             raise ValueError(f"renderer='raster' draws render_quality='fast' only, got {render_quality!r}; "
                              "use renderer='mujoco'")
-        return renderer == "raster" or (renderer == "auto" and cls.RASTER and render_quality == "fast")
+        if renderer == "auto":
+            return "raster" if cls.RASTER and render_quality == "fast" else "mujoco"
+        return renderer
 
     @property
     def dt(self) -> float:
@@ -195,12 +216,13 @@ class FlowMujocoEnv(EnvBase):
         return float(self.model.opt.timestep) * self.FRAME_SKIP
 
     def _load_model(self) -> mujoco.MjModel:
-        """Hook: compiles the task's model; by default the MJCF file ``XML`` beside the task's module."""
+        """Optional hook (see the class docstring): by default compiles the MJCF file ``XML``."""
         return mujoco.MjModel.from_xml_path(str(self._xml_path()))
 
     @classmethod
     def _xml_path(cls) -> Path:
-        return Path(inspect.getfile(cls)).with_name(cls.XML)
+        """Where ``XML`` is: relative to the directory of the task's module."""
+        return Path(inspect.getfile(cls)).parent / cls.XML
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self, high_res: bool, prev_pixels: bool) -> None:
@@ -238,7 +260,7 @@ class FlowMujocoEnv(EnvBase):
             mujoco.mj_resetData(self.model, self.physics[i])
             self._initialize_episode(i)
             self._steps[i] = 0
-        self._render_instances(reset, self._render_order if len(reset) == self.num_envs else None)
+        self._render_instances(reset)
         for i in reset:
             if self._history is not None:
                 self._history[i] = self._frames[i]
@@ -257,7 +279,7 @@ class FlowMujocoEnv(EnvBase):
                 self._raise_instability(i)
             reward[i], score[i], terminated[i] = outcome.reward, outcome.score, outcome.terminated
         self._check_rewards(reward, actions)
-        self._render_instances(np.arange(self.num_envs), self._render_order)
+        self._render_instances(np.arange(self.num_envs))
         self._steps[:] += 1  # in place: assigning an attribute of an EnvBase costs ~40 us (nn.Module.__setattr__)
         if self._history is not None:
             self._history[:, :-1] = self._history[:, 1:]
@@ -315,56 +337,31 @@ class FlowMujocoEnv(EnvBase):
             f"({', '.join(raised)}) and reset its physics; the episode is corrupted: reset the env, and check "
             f"the actions and the task's model")
 
-    # ------------------------------------------------------------------ helpers
-    def _render(self, i: int) -> None:
-        """Renders instance ``i`` into ``self._frames[i]`` with the GL renderer."""
-        self._before_render(i)
-        for k, camera in enumerate(self.CAMERAS):
-            self._renderer.render(self.physics[i], camera, self._gl_frame)
-            self._frames[i, 3 * k:3 * k + 3] = self._gl_frame.transpose(2, 0, 1)
-
-    def _render_instances(self, indices: np.ndarray, order=None) -> None:
-        """Renders ``indices`` into ``self._frames``: in one call per camera where the renderer draws batches,
-        else one by one (in ``order()`` if given, the hook that groups shared GL state changes)."""
+    # ------------------------------------------------------------------ rendering
+    def _render_instances(self, indices: np.ndarray) -> None:
+        """Draws instances ``indices`` (ascending) into ``self._frames``, in one call to the renderer."""
         if not len(indices):
             return
-        if isinstance(self._renderer, Raster2dRenderer):
-            datas = [self.physics[i] for i in indices]
-            backgrounds = [self._background_key(i) for i in indices]
-            every = len(indices) == self.num_envs
-            for k, camera in enumerate(self.CAMERAS):
-                channels = slice(3 * k, 3 * k + 3)
-                out = self._frames[:, channels] if every else np.empty((len(indices), 3, *self._frames.shape[2:]),
-                                                                        np.uint8)
-                self._renderer.render_batch(datas, camera, out, backgrounds, channels_first=True)
-                if not every:
-                    self._frames[indices, channels] = out
-            return
-        for i in (order() if order is not None else indices):
-            self._render(i)
+        datas = [self.physics[i] for i in indices]
+        backgrounds = [self._background_key(i) for i in indices]
+        if len(indices) == self.num_envs:
+            self._renderer.render_frames(datas, self.CAMERAS, self._frames, backgrounds)
+        else:
+            out = np.empty((len(indices), *self._frames.shape[1:]), np.uint8)
+            self._renderer.render_frames(datas, self.CAMERAS, out, backgrounds)
+            self._frames[indices] = out
 
-    def _render_order(self):
-        """Hook: the order in which a step renders its instances (to batch shared render state changes)."""
-        return range(self.num_envs)
-
-    def _before_render(self, i: int) -> None:
-        """Hook: change shared GL render state (e.g. a texture) for instance ``i``; no-op by default."""
-
-    def _background_key(self, i: int):
-        """Hook: which static scene instance ``i`` shows (a hashable key; the raster renderer caches each)."""
-        return 0
-
-    def _paint_background(self, model: mujoco.MjModel, key) -> None:
-        """Hook: edit ``model`` (e.g. its textures) so that it shows background ``key``; no-op by default."""
+    def _make_high_res_renderer(self, quality) -> MujocoRenderer:
+        return MujocoRenderer(self.model, HIGH_RES_SIZE, quality, self._paint_background)
 
     def render_high_res(self, i: int) -> np.ndarray:
         """Returns instance ``i`` at 512x512 as uint8 ``[cameras, 512, 512, 3]`` (for datasets and figures)."""
-        renderer = self._high_res_renderer or CameraRenderer(self.model, HIGH_RES_SIZE, self._renderer.quality)
+        renderer = self._high_res_renderer or self._make_high_res_renderer(self._renderer.quality)
         self._high_res_renderer = renderer
-        self._before_render(i)
+        background = self._background_key(i)
         out = np.empty((len(self.CAMERAS), HIGH_RES_SIZE, HIGH_RES_SIZE, 3), dtype=np.uint8)
         for k, camera in enumerate(self.CAMERAS):
-            renderer.render(self.physics[i], camera, out[k])
+            renderer.render(self.physics[i], camera, out[k], background)
         return out
 
     def _output(self, reward, score, terminated, with_reward: bool) -> TensorDict:
@@ -398,32 +395,54 @@ class FlowMujocoEnv(EnvBase):
             self._high_res_renderer.close()
         super().close(raise_if_closed=raise_if_closed)
 
-    # ------------------------------------------------------------------ task hooks
+    # ------------------------------------------------------------------ task hooks (see the class docstring)
+    def _initialize_episode(self, i: int) -> None:
+        """Required hook."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement the task hook _initialize_episode")
+
+    def _advance(self, i: int, action: np.ndarray) -> StepOutcome:
+        """Required hook."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement the task hook _advance")
+
+    def _robot_state(self, i: int) -> np.ndarray:
+        """Required hook, unless ``_observations`` is overridden."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement the task hook _robot_state")
+
     def _extra_specs(self) -> dict:
-        """Hook: specs (with the batch dim) of task-specific observation keys; none by default."""
+        """Optional hook: none."""
         return {}
 
     def _extra_observations(self) -> dict[str, torch.Tensor]:
-        """Hook: the current values of the keys declared in ``_extra_specs``."""
+        """Optional hook: none."""
         return {}
 
     def _observations(self) -> dict[str, torch.Tensor]:
-        """Hook: ``state`` and the keys of ``_extra_specs`` now; by default from ``_robot_states`` and
-        ``_extra_observations`` (override to read every instance once for both)."""
-        return {keys.STATE: torch.as_tensor(self._robot_states(), dtype=torch.float32), **self._extra_observations()}
+        """Optional hook: ``_robot_state`` of every instance and ``_extra_observations``."""
+        state = np.stack([self._robot_state(i) for i in range(self.num_envs)])
+        return {keys.STATE: torch.as_tensor(state, dtype=torch.float32), **self._extra_observations()}
 
-    def _initialize_episode(self, i: int) -> None:
-        raise NotImplementedError
+    def _background_key(self, i: int) -> Hashable:
+        """Optional hook: one look for every instance."""
+        return 0
 
-    def _advance(self, i: int, action: np.ndarray) -> StepOutcome:
-        raise NotImplementedError
+    def _paint_background(self, model: mujoco.MjModel, key: Hashable) -> None:
+        """Optional hook: no-op."""
 
-    def _robot_state(self, i: int) -> np.ndarray:
-        raise NotImplementedError
 
-    def _robot_states(self) -> np.ndarray:
-        """Hook: ``_robot_state`` of every instance, ``[num_envs, STATE_DIM]`` (override to batch it)."""
-        return np.stack([self._robot_state(i) for i in range(self.num_envs)])
+def _check_task(env: FlowMujocoEnv) -> None:
+    """Raises ``TypeError`` naming the required class constants and hooks (class docstring) ``env``'s task lacks."""
+    task = type(env)
+    missing = [name for name in REQUIRED_CONSTANTS if not hasattr(env, name)]
+    if not hasattr(env, "XML") and task._load_model is FlowMujocoEnv._load_model:
+        missing.append("XML")
+    missing += [f"{name}()" for name in ("_initialize_episode", "_advance")
+                if getattr(task, name) is getattr(FlowMujocoEnv, name)]
+    if task._robot_state is FlowMujocoEnv._robot_state and task._observations is FlowMujocoEnv._observations:
+        missing.append("_robot_state()")
+    if missing:
+        raise TypeError(f"the task {task.__name__} lacks {', '.join(missing)}: a task sets STATE_DIM, ACTION_DIM and "
+                        "XML and implements _initialize_episode(i), _advance(i, action) and _robot_state(i) "
+                        "(see FlowMujocoEnv's docstring)")
 
 
 def _channels_first(frames: np.ndarray) -> torch.Tensor:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import inspect
 from pathlib import Path
 from typing import ClassVar
 
@@ -15,7 +14,7 @@ from torchrl.data import Unbounded
 
 from flowrl import keys
 from flowrl.envs._base import HIGH_RES_SIZE, FlowMujocoEnv
-from flowrl.envs._render import CameraRenderer
+from flowrl.render import MujocoRenderer
 
 FETCH_PACKAGE = "gymnasium_robotics"
 """The installed package whose Fetch model (robot.xml, shared.xml, STL meshes) the 3D scenes load."""
@@ -113,7 +112,7 @@ class FetchEnv(FlowMujocoEnv):
         self._finger_qpos = np.array([m.joint(j).qposadr[0] for j in self.FINGER_JOINTS])
         self._finger_qvel = np.array([m.joint(j).dofadr[0] for j in self.FINGER_JOINTS])
         self._jacp = np.zeros((3, m.nv))
-        self._view_renderers: dict[int, CameraRenderer] = {}
+        self._view_renderers: dict[int, MujocoRenderer] = {}
         self._setup_state = self._run_setup()
 
     # ------------------------------------------------------------------ scene
@@ -124,7 +123,7 @@ class FetchEnv(FlowMujocoEnv):
         """Returns the task's MJCF with the package's Fetch files included and the authors' edits applied."""
         assets = fetch_assets_dir()
         includes = {name: (assets / "fetch" / name).read_bytes() for name in ("robot.xml", "shared.xml")}
-        xml = Path(inspect.getfile(type(self))).with_name(self.XML).read_text()
+        xml = self._xml_path().read_text()
         spec = mujoco.MjSpec.from_string(xml, include=includes)
         spec.meshdir = str(assets / "stls" / "fetch")
         spec.texturedir = str(assets / "textures")
@@ -228,7 +227,7 @@ class FetchEnv(FlowMujocoEnv):
             raise ValueError(f"unknown camera {camera!r}; expected one of 'top', 'fixed', 'top_w'")
         renderer = self._view_renderers.get(size)
         if renderer is None:
-            renderer = self._view_renderers[size] = CameraRenderer(self.model, size, self._renderer.quality)
+            renderer = self._view_renderers[size] = MujocoRenderer(self.model, size, self._renderer.quality)
         out = np.empty((size, size, 3), dtype=np.uint8)
         renderer.render(self.physics[i], camera, out)
         return out

@@ -27,9 +27,10 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
 
     The background ``k`` of each instance is drawn from that instance's seeded generator (the authors'
     modder used an unseeded one, docs/fidelity.md ENV7, which cannot be replicated meaningfully). Each background
-    is a one-texel checkerboard of colour pair ``k`` over the whole 84x504 skybox bitmap. All instances
-    share one model, so the bitmap is swapped on the GPU only when the next instance drawn needs a
-    different one; the raster renderer (the default) keeps each background's static image instead.
+    is a one-texel checkerboard of colour pair ``k`` over the whole 84x504 skybox bitmap (``_background_key``,
+    ``_paint_background``). All instances share one model, so MuJoCo's renderer swaps the bitmap on the GPU
+    only when the next instance it draws needs a different one; the raster renderer (the default) keeps each
+    background's static image instead.
 
     Args:
         background_every: ``-1`` (the authors' registered value) re-paints at every reset; ``F > 0``
@@ -52,7 +53,6 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
         height, width = self.model.tex_height[self._skybox], self.model.tex_width[self._skybox]
         self._bitmaps = [checkerboard(height, width, odd, even) for odd, even in self.BACKGROUNDS]
         self._total_steps = np.ones(self.num_envs, dtype=np.int64)
-        self._uploaded: int | None = None
 
     def _set_seed(self, seed: int | None) -> None:
         super()._set_seed(seed)
@@ -77,23 +77,10 @@ class Chaser2dMultiTextureEnv(Chaser2dEnv):
             self._total_steps[i] += 1
         return super()._advance(i, action)
 
-    def _render_order(self):
-        # Group instances by background so that a step swaps the bitmap at most once per background.
-        return np.argsort(self.background, kind="stable")
-
     def _background_key(self, i: int) -> int:
         return int(self.background[i])
 
     def _paint_background(self, model, key: int) -> None:
-        """Writes background ``key``'s bitmap into ``model``'s skybox texture (CPU side; GL needs an upload)."""
+        """Writes background ``key``'s bitmap into ``model``'s skybox texture (CPU side; the renderer uploads it)."""
         adr, size = model.tex_adr[self._skybox], self._bitmaps[key].size
         model.tex_data[adr:adr + size] = self._bitmaps[key].reshape(-1)
-
-    def _before_render(self, i: int) -> None:
-        k = self._background_key(i)
-        if self._uploaded != k:
-            self._paint_background(self.model, k)
-            for renderer in (self._renderer, self._high_res_renderer):
-                if renderer is not None:
-                    renderer.upload_texture(self._skybox)
-            self._uploaded = k

@@ -15,9 +15,10 @@ from torchrl.envs import check_env_specs
 
 from flowrl import keys
 from flowrl.envs import TASKS, make_env
-from flowrl.envs._render import RENDER_QUALITY, CameraRenderer
-from flowrl.flow.camera import PinholeCamera
-from flowrl.flow.ground_truth import GroundTruthFlow, Poses, backward_flow, ground_truth_flow
+from flowrl.flow.ground_truth import ground_truth_flow
+from flowrl.render import RENDER_QUALITY, MujocoRenderer
+from flowrl.render.camera import PinholeCamera
+from flowrl.render.segmentation_flow import GroundTruthFlow, Poses, backward_flow
 
 TOLERANCE_PX = 0.02  # 0.1 px would be enough; the renderer's depth is good to ~1e-4 px here
 CHASER_CAMERA = (np.array([0.0, 0.0, 0.6]), np.eye(3), 45.0)  # chaser2d.xml: straight down from 0.6 m, default fovy
@@ -137,7 +138,7 @@ def test_depth_is_z_depth_and_matches_mujoco_renderer():
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     size = 64
-    renderer = CameraRenderer(model, size, RENDER_QUALITY["fast"])
+    renderer = MujocoRenderer(model, size, RENDER_QUALITY["fast"])
     ids, depth = np.empty((size, size, 2), np.int32), np.empty((size, size), np.float32)
     renderer.render_segmentation_depth(data, "tilted", ids, depth)
     renderer.close()
@@ -174,7 +175,7 @@ def test_pinhole_model_matches_mujoco_rendering():
     mujoco.mj_forward(model, data)
     np.testing.assert_allclose(data.cam_xmat[0].reshape(3, 3), cam_mat, atol=1e-6)
     size = 128
-    renderer = CameraRenderer(model, size, RENDER_QUALITY["fast"])
+    renderer = MujocoRenderer(model, size, RENDER_QUALITY["fast"])
     ids, depth = np.empty((size, size, 2), np.int32), np.empty((size, size), np.float32)
     renderer.render_segmentation_depth(data, "cam", ids, depth)
     renderer.close()
@@ -476,7 +477,7 @@ def test_bad_inputs_raise_clear_errors():
         '<mujoco><worldbody><camera name="o" projection="orthographic" fovy="1"/></worldbody></mujoco>')
     with pytest.raises(ValueError, match="orthographic"):
         PinholeCamera.from_model(ortho, "o", 84, 84)
-    renderer = CameraRenderer(model, 64, RENDER_QUALITY["fast"])
+    renderer = MujocoRenderer(model, 64, RENDER_QUALITY["fast"])
     with pytest.raises(ValueError, match="renderer draws 64x64 but flow was asked at 84x84"):
         GroundTruthFlow(model, ("top",), 84, 1, 1, renderer)
     camera = PinholeCamera(focal=10.0, height=4, width=4)

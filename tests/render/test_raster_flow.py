@@ -1,4 +1,4 @@
-"""The raster renderer's analytic flow (flowrl/envs/_raster2d_flow.py) against MuJoCo-based exact flow.
+"""The raster renderer's analytic flow (flowrl/render/raster_flow.py) against MuJoCo-based exact flow.
 
 Each comparison runs two envs of one task and seed side by side, the default (``gt_flow_source == "raster"``)
 and ``renderer="mujoco"`` (segmentation and depth by OpenGL, flowrl/flow/ground_truth.py, the reference), writes
@@ -18,9 +18,8 @@ import torch
 
 from flowrl import keys
 from flowrl.envs import make_env
-from flowrl.envs._raster2d import Raster2dRenderer
-from flowrl.envs._render import render_quality
 from flowrl.flow.ground_truth import ground_truth_flow
+from flowrl.render import Raster2dRenderer, render_quality
 
 BATCH, ROUNDS = 16, 6
 """16 random states per round; each round is followed by frame_gap + 1 steps (the first frame_gap of them

@@ -24,7 +24,7 @@ How. This reimplements what MuJoCo's classic renderer does (``src/render/classic
   modulated by the material's texture. Textures must be uniform per cube face (the multi-texture ball's "flat"
   cube map is red with one grey face): a fragment takes the colour of the face its interpolated cube-map
   coordinate selects. (At 84 px MuJoCo's mipmapped lookup blends faces near a seam instead: the one known
-  difference, measured in tests/envs/test_raster2d.py.)
+  difference, measured in tests/render/test_raster.py.)
 * **Depth test**: MuJoCo's ``GL_GEQUAL`` on reversed Z, geoms in geom order: the nearest surface wins and the
   later-drawn geom wins a tie, so moving geoms (drawn after the world's) win ties against the cached depth.
 
@@ -34,7 +34,7 @@ The cost is numpy's per-call and broadcasting overhead (~200 calls a batch on ar
 per-pixel arrays are laid out components first (one contiguous array per coordinate) and the static images are
 kept stacked per camera; the arithmetic stays operation for operation what a per-row formulation with einsum and
 matmul computes (their summation orders are reproduced, see ``_dot3``), so the pixels are bit for bit the same.
-Measured against MuJoCo (tests/envs/test_raster2d.py): 99.9% of the moving objects' pixels identical in
+Measured against MuJoCo (tests/render/test_raster.py): 99.9% of the moving objects' pixels identical in
 Chaser2d and Catcher2d, the rest edge pixels whose centres lie within ~0.01 px of a mesh edge, where the two
 rasterisers' sub-pixel rules differ; ~0.12 ms of CPU a frame at 84 px in batches of 8, the multi-texture ball
 included (a batch of one costs ~0.5 ms).
@@ -44,12 +44,16 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Hashable, Sequence
+from typing import ClassVar
 
 import mujoco
 import numpy as np
 
-from flowrl.envs._render import CameraRenderer, RenderQuality
+from flowrl.render.base import PaintBackground
+from flowrl.render.mujoco_gl import MujocoRenderer
+from flowrl.render.quality import RenderQuality
+from flowrl.render.raster_flow import RasterFlow
 
 HIDDEN_GROUP = 5
 """A geom group MuJoCo's default ``mjvOption`` does not draw (it draws 0-2): where the static copy puts the
@@ -82,7 +86,7 @@ class _Tessellation:
     (``K = numstacks / 2``). Each facet is a quad of vertex ids in the order MuJoCo sends them (a pole fan
     repeats its last vertex). OpenGL draws quad (a0, a1, a2, a3) as the triangles (a0, a1, a3) and
     (a1, a2, a3), Mesa's split under the default last-vertex provoking convention (the high-resolution test
-    in tests/envs/test_raster2d.py tells the two possible splits apart).
+    in tests/render/test_raster.py tells the two possible splits apart).
     """
 
     def __init__(self, slices: int, stacks: int):
@@ -166,7 +170,10 @@ class _Tessellation:
 
 
 class Raster2dRenderer:
-    """Draws ``size x size`` RGB images of world-fixed cameras as :class:`CameraRenderer` does in ``"fast"`` quality.
+    """Draws ``size x size`` RGB images of world-fixed cameras as :class:`MujocoRenderer` does in ``"fast"`` quality.
+
+    A :class:`~flowrl.render.base.Renderer`: :meth:`render_frames` draws a batch, :meth:`exact_backward_flow`
+    gives the analytic flow of what it drew.
 
     Args:
         model: the task's model. Its moving geoms (those of bodies not welded to the world) must be opaque
@@ -178,19 +185,20 @@ class Raster2dRenderer:
             background ``key``; it is called on the static copy before background ``key`` is first drawn.
 
     :meth:`visible_surface` tells, per pixel a moving geom covers, which geom and which point of its surface the
-    pixel shows: the env's exact flow (``gt_flow=True``, :mod:`flowrl.envs._raster2d_flow`) is computed from it.
+    pixel shows: the env's exact flow (``gt_flow=True``, :mod:`flowrl.render.raster_flow`) is computed from it.
     ``render_segmentation_depth`` (the MuJoCo-based flow on stored states) goes to a MuJoCo renderer made on first
     use, so a run uses OpenGL only to draw each static background once.
     """
 
+    name: ClassVar[str] = "raster"
+
     def __init__(self, model: mujoco.MjModel, size: int, quality: RenderQuality,
-                 paint_background: Callable[[mujoco.MjModel, Hashable], None] | None = None):
+                 paint_background: PaintBackground | None = None):
         if quality.shadows or quality.reflection or quality.msaa_samples:
             raise ValueError("the raster renderer draws the 'fast' preset only (no shadows, reflections or MSAA); "
                              "use renderer='mujoco' for other render qualities")
         self.model, self.size, self.quality = model, size, quality
-        self._paint = paint_background
-        self._gl = CameraRenderer(model, size, quality)
+        self._gl = MujocoRenderer(model, size, quality)
         moving = np.flatnonzero(model.body_weldid[model.geom_bodyid] != 0)
         # the moving geoms MuJoCo's scene draws (default geom groups 0-2, not fully transparent)
         self._geoms, self._material = _materials(model, moving)
@@ -227,7 +235,7 @@ class Raster2dRenderer:
         self._never_clamps = (brightest <= 1.0).all(1)
         self._static_model = copy.copy(model)
         self._static_model.geom_group[moving] = HIDDEN_GROUP
-        self._static_renderer: CameraRenderer | None = None
+        self._static_renderer = MujocoRenderer(self._static_model, self.size, quality, paint_background)
         self._static_tables: dict[str, _Statics] = {}
         self._cameras: dict[str, _Camera] = {}
         # Tables in the layouts the per-frame code reads (components first: see _draw_moving).
@@ -248,7 +256,21 @@ class Raster2dRenderer:
         self._batches: dict[int, _Batch] = {}
         self._last_seen: dict[str, tuple] = {}   # camera -> (centres, rotations, _Visible) of its last render_batch
 
-    # ------------------------------------------------------------------ CameraRenderer interface
+    # ------------------------------------------------------------------ Renderer interface
+    def render_frames(self, datas: Sequence[mujoco.MjData], cameras: Sequence[str], out: np.ndarray,
+                      backgrounds: Sequence[Hashable] | None = None) -> None:
+        """Draws ``cameras`` for every ``datas[b]`` into ``out[b]`` (uint8 ``[B, 3 * len(cameras), size, size]``), one
+        :meth:`render_batch` per camera."""
+        shape = (len(datas), 3 * len(cameras), self.size, self.size)
+        if out.shape != shape:
+            raise ValueError(f"render_frames needs out of shape {shape}, got {out.shape}")
+        for k, camera in enumerate(cameras):
+            self.render_batch(datas, camera, out[:, 3 * k:3 * k + 3], backgrounds, channels_first=True)
+
+    def exact_backward_flow(self, cameras: Sequence[str], frame_gap: int, num_envs: int) -> RasterFlow:
+        """The analytic flow of the fragments this renderer draws (:class:`~flowrl.render.raster_flow.RasterFlow`)."""
+        return RasterFlow(self, cameras, frame_gap, num_envs)
+
     def render(self, data: mujoco.MjData, camera: str, out: np.ndarray, background: Hashable = 0) -> None:
         """Draws ``camera`` as it sees ``data`` now (no mj_forward) into ``out`` (uint8, size x size x 3)."""
         self.render_batch([data], camera, out[None], [background])
@@ -335,19 +357,12 @@ class Raster2dRenderer:
 
     def render_segmentation_depth(self, data: mujoco.MjData, camera: str, ids_out: np.ndarray,
                                   depth_out: np.ndarray) -> None:
-        """MuJoCo's object ids and metric depth by OpenGL (:meth:`CameraRenderer.render_segmentation_depth`)."""
+        """MuJoCo's object ids and metric depth by OpenGL (:meth:`MujocoRenderer.render_segmentation_depth`)."""
         self._gl.render_segmentation_depth(data, camera, ids_out, depth_out)
-
-    def upload_texture(self, texture_id: int) -> None:
-        """Sends an edited texture to the OpenGL renderer if one was made (RGB frames use ``paint_background``)."""
-        if self._gl._renderer is not None:
-            self._gl.upload_texture(texture_id)
 
     def close(self) -> None:
         self._gl.close()
-        if self._static_renderer is not None:
-            self._static_renderer.close()
-            self._static_renderer = None
+        self._static_renderer.close()
 
     # ------------------------------------------------------------------ static part
     def _camera(self, name: str) -> _Camera:
@@ -391,18 +406,11 @@ class Raster2dRenderer:
     def _background(self, camera: str, key: Hashable) -> tuple[np.ndarray, np.ndarray]:
         """MuJoCo's image and metric z-depth (far plane where nothing is drawn) of everything static."""
         model, s = self._static_model, self.size
-        if self._paint is not None:
-            self._paint(model, key)
-        if self._static_renderer is None:
-            self._static_renderer = CameraRenderer(model, s, self.quality)
-        elif self._paint is not None:
-            for texture in range(model.ntex):  # the GL copies of the textures predate this painting
-                self._static_renderer.upload_texture(texture)
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
         rgb = np.empty((s, s, 3), np.uint8)
         ids, depth = np.empty((s, s, 2), np.int32), np.empty((s, s), np.float32)
-        self._static_renderer.render(data, camera, rgb)
+        self._static_renderer.render(data, camera, rgb, background=key)   # paints the static copy for key
         self._static_renderer.render_segmentation_depth(data, camera, ids, depth)
         return rgb, depth.astype(float)
 
@@ -580,7 +588,7 @@ class Raster2dRenderer:
         MuJoCo generates cube-map coordinates from the unit shape's object coordinates (GL_OBJECT_LINEAR,
         times the geom's size with ``texuniform``); OpenGL interpolates them and picks the face of the largest
         component. (At 84 px MuJoCo's mipmapped, seam-blending lookup mixes neighbouring faces over a pixel's
-        footprint; this picks the one face, the measured difference is in tests/envs/test_raster2d.py.) Only
+        footprint; this picks the one face, the measured difference is in tests/render/test_raster.py.) Only
         the fragments of primitives whose faces differ look a face up.
         """
         if self._white:

@@ -1,4 +1,4 @@
-"""The raster renderer of the 2D tasks against MuJoCo's own "fast" image (flowrl/envs/_raster2d.py).
+"""The raster renderer of the 2D tasks against MuJoCo's own "fast" image (flowrl/render/raster.py).
 
 Every comparison runs two envs of one task and seed side by side, ``renderer="raster"`` and ``"mujoco"``, and
 writes the same scripted states into both (physics does not depend on the renderer), so the frames must agree.
@@ -16,8 +16,7 @@ import torch
 
 from flowrl import keys
 from flowrl.envs import make_env
-from flowrl.envs._raster2d import Raster2dRenderer
-from flowrl.envs._render import CameraRenderer, render_quality
+from flowrl.render import MujocoRenderer, Raster2dRenderer, render_quality
 
 TASKS_2D = ["chaser2d", "catcher2d", "chaser2d_multitexture"]
 BATCH, ROUNDS = 16, 3
@@ -75,18 +74,14 @@ def static_frames(env) -> dict:
     model = mujoco.MjModel.from_xml_path(str(env._xml_path()))
     moving = model.body_weldid[model.geom_bodyid] != 0
     model.geom_group[moving] = 5  # mjvOption draws groups 0-2 only
-    renderer = CameraRenderer(model, env.render_size, render_quality("fast"))
+    renderer = MujocoRenderer(model, env.render_size, render_quality("fast"), env._paint_background)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     frames = {}
     try:
         for key in range(4 if hasattr(env, "background") else 1):
-            if hasattr(env, "background"):
-                env._paint_background(model, key)
-                if renderer._renderer is not None:
-                    renderer.upload_texture(model.texture("skybox").id)
             frame = np.empty((env.render_size, env.render_size, 3), np.uint8)
-            renderer.render(data, "fixed", frame)
+            renderer.render(data, "fixed", frame, background=key)
             frames[key] = frame
     finally:
         renderer.close()
@@ -241,7 +236,7 @@ def test_tilted_and_saturated_primitives_match_mujoco(headlight):
     Raster2dRenderer(model, 64, fast).render_batch(datas, "fixed", raster)
     static_model = copy.copy(model)
     static_model.geom_group[model.body_weldid[model.geom_bodyid] != 0] = 5
-    gl, gl_static = CameraRenderer(model, 64, fast), CameraRenderer(static_model, 64, fast)
+    gl, gl_static = MujocoRenderer(model, 64, fast), MujocoRenderer(static_model, 64, fast)
     try:
         for k, data in enumerate(datas):
             gl.render(data, "fixed", reference[k])

@@ -49,10 +49,6 @@ class PinholeCamera:
         """Returns float64 ``[H, W, 3]`` (read-only): per pixel centre, the camera-frame point at z-depth 1."""
         return _rays(self.focal, self.height, self.width)
 
-    def unproject(self, depth: np.ndarray) -> np.ndarray:
-        """Returns camera-frame points ``[..., H, W, 3]`` seen at the pixel centres, given z-depths ``[..., H, W]``."""
-        return depth[..., None] * self.rays()
-
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (u, v, in_front) for camera-frame points ``[..., 3]``; u, v are meaningless where not in_front."""
         forward = -points[..., 2]
@@ -78,13 +74,3 @@ def _rays(focal: float, height: int, width: int) -> np.ndarray:
     rays = np.stack([x, y, -np.ones_like(x)], axis=-1)  # the camera looks along -z
     rays.flags.writeable = False
     return rays
-
-
-def world_to_camera(points: np.ndarray, cam_pos: np.ndarray, cam_mat: np.ndarray) -> np.ndarray:
-    """Returns world points ``[..., 3]`` in the frame of a camera at ``cam_pos`` (3,) with ``cam_mat`` (3, 3)."""
-    return (points - cam_pos) @ cam_mat
-
-
-def camera_to_world(points: np.ndarray, cam_pos: np.ndarray, cam_mat: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`world_to_camera`."""
-    return points @ cam_mat.T + cam_pos

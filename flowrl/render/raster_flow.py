@@ -1,14 +1,14 @@
 """RasterFlow: the exact backward optical flow of the raster-drawn 2D tasks, from the raster's own ray tests.
 
-What. The same field as :class:`flowrl.flow.ground_truth.GroundTruthFlow` (``gt_flow=True``; the paper's flow
+What. The same field as :class:`flowrl.render.segmentation_flow.GroundTruthFlow` (``gt_flow=True``; the paper's flow
 *backwards*, from the current frame to the frame ``frame_gap`` steps earlier, on the current frame's pixels,
 paper §3): per pixel of the current frame, the displacement (dx along columns, dy along rows, in pixels) from
 its centre to where the surface point it shows was seen ``frame_gap`` steps back. Static pixels get exactly
 zero, and so do the pixels of a geom that did not move or whose point was behind the camera back then.
 
-How. :class:`~flowrl.envs._raster2d.Raster2dRenderer` already knows, per pixel a moving sphere or capsule
+How. :class:`~flowrl.render.raster.Raster2dRenderer` already knows, per pixel a moving sphere or capsule
 covers, which geom wins the depth test and where the pixel centre's ray meets that geom's mesh (in the geom's
-own frame, :meth:`~flowrl.envs._raster2d.Raster2dRenderer.visible_surface`). A point fixed in a rigid geom's
+own frame, :meth:`~flowrl.render.raster.Raster2dRenderer.visible_surface`). A point fixed in a rigid geom's
 frame is carried back by the geom's earlier pose, ``x' = pos_(t-gap) + mat_(t-gap) local``, and projected by
 the world-fixed pinhole camera. The MuJoCo-based path instead reads the body and the z-depth of every pixel
 from an OpenGL segmentation-and-depth pass, unprojects, and moves the point by its body's rigid motion: the same
@@ -22,7 +22,7 @@ new ball back to the old one (a teleport of many pixels, as the MuJoCo-based pat
 instance's history with its reset pose: zero flow until it moves, the first frame of the episode standing in
 for the missing earlier ones, like ``pixels_prev``.
 
-Agreement with the MuJoCo-based path over random states (tests/envs/test_raster2d_flow.py: Chaser2d at frame
+Agreement with the MuJoCo-based path over random states (tests/render/test_raster_flow.py: Chaser2d at frame
 gaps 1 and 2, Catcher2d with a respawn, the multi-texture Chaser2d, partial resets): end-point error 0.005-0.014 px
 over the moving pixels; 0.06-0.07% of them disagree (by more than 0.01 px), all silhouette pixels that the two
 rasterisers cover differently (the same 0.1% of object pixels where the raster's image differs from MuJoCo's);
@@ -36,26 +36,25 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from flowrl.envs._raster2d import Raster2dRenderer
-
 
 class RasterFlow:
     """Backward flow of N instances over ``frame_gap`` steps for the cameras a raster renderer draws.
 
-    The interface of :class:`flowrl.flow.ground_truth.GroundTruthFlow`: ``reset(i, data)`` starts instance
+    An :class:`~flowrl.render.base.ExactFlow` (what ``Raster2dRenderer.exact_backward_flow`` returns, made there
+    so that this module needs nothing of the renderer's but its methods): ``reset(i, data)`` starts instance
     ``i``'s history at its current pose (its flow becomes zero); ``step(datas)`` records every instance's poses
     and recomputes :attr:`flow` from what the renderer shows of ``datas`` now. Call ``step`` after the renderer
     drew the frame (then the drawn fragments are reused; otherwise the renderer finds them again).
 
     Args:
-        renderer: the raster renderer (the env's own, or one kept for the flow only: the fragments do not
-            depend on the render quality of the RGB image).
+        renderer: the :class:`~flowrl.render.raster.Raster2dRenderer` (the env's own, or one kept for the flow
+            only: the fragments do not depend on the render quality of the RGB image).
         cameras: camera names, in channel order (dx, dy per camera).
         frame_gap: how many steps back the previous frame is.
         num_envs: instances.
     """
 
-    def __init__(self, renderer: Raster2dRenderer, cameras: Sequence[str], frame_gap: int, num_envs: int):
+    def __init__(self, renderer, cameras: Sequence[str], frame_gap: int, num_envs: int):
         self.renderer, self.camera_names = renderer, tuple(cameras)
         self.cameras = [renderer.camera(name) for name in self.camera_names]  # raises for a camera that moves
         size, geoms = renderer.size, len(renderer.moving_geoms)

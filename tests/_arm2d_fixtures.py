@@ -1,4 +1,5 @@
-"""Shared tools for the 2D task tests: env factory with clean-up, scripted states, hand-computed expectations.
+"""Fixtures of the 2D task and renderer tests (tests/envs, tests/render): env factory with clean-up, scripted states,
+hand-computed expectations. The root conftest.py loads this module as a plugin, so every test directory sees them.
 
 Everything here is written from the authors' scene (geometry, camera) and their tolerance function,
 not from flowrl's code, so that tests compare the env against an independent reading of the authors' code.
@@ -172,7 +173,7 @@ def frame_of(td, i: int, key=keys.PIXELS) -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def arm2d():
-    """The helpers above as one namespace (test modules do not import conftest by name)."""
+    """The helpers above as one namespace (test modules take fixtures, they do not import this module)."""
     return types.SimpleNamespace(
         ENV_DT=ENV_DT, UPPER_ARM=UPPER_ARM, FOREARM=FOREARM, FINGERTIP_Z=FINGERTIP_Z, BALL_Z=BALL_Z,
         CAMERA_HEIGHT=CAMERA_HEIGHT, CAMERA_FOVY_DEG=CAMERA_FOVY_DEG,
