@@ -7,7 +7,7 @@ instance advanced one step, everything the input needs included (rendering, grou
 * ``image``: no transform, the env's uint8 pixels (the reference, ratio 1);
 * ``stack``: FrameStackTransform ``[cur, prev] / 255``; ``diff``: FrameDiffTransform ``[cur, prev - cur] / 255``;
 * ``gt_flow``: ``make_env(..., gt_flow=True)`` + GroundTruthFlowTransform ``[flow_gt, image / 255]``; the env's exact
-  flow comes from the raster renderer's ray tests (``flowrl/envs/_raster2d_flow.py``), computed in float64 and
+  flow comes from the raster renderer's ray tests (``flowrl/render/raster_flow.py``), computed in float64 and
   emitted as float32 like the MuJoCo-based path (its precision is the flow's definition, not a speed knob);
 * ``gt_flow_env``: the env's ``flow_gt`` alone, no transform (what the exact flow itself costs the env);
 * ``gt_flow_mujoco``: ``gt_flow`` with ``renderer="mujoco"``: MuJoCo draws the frames and the flow comes from its

@@ -23,7 +23,8 @@ OBJECT_VELOCITY = "object_velocity"
 FLOW_GT = "flow_gt"
 """float32 ``[*B, 2 * cameras, H, W]``: exact backward flow (current frame -> the frame ``frame_gap`` steps back)
 from the simulator, on request (``gt_flow=True``): (dx, dy) per camera in CAMERAS order, in pixels of the rendered
-image, dx right and dy down; zero on an episode's first frame and where no body is drawn (flowrl.flow.ground_truth)."""
+image, dx right and dy down; zero on an episode's first frame and where no body is drawn (the renderer's
+``exact_backward_flow``, flowrl.render)."""
 REWARD = "reward"
 ACTION = "action"
 DONE = "done"

@@ -17,8 +17,7 @@ from torchrl.envs import EnvBase
 
 from flowrl import keys
 from flowrl.errors import FlowrlUserError
-from flowrl.render import RENDERERS as RENDERER_CLASSES
-from flowrl.render import MujocoRenderer, Renderer
+from flowrl.render import RENDERER_CLASSES, MujocoRenderer, Renderer
 from flowrl.render.quality import render_quality as quality_preset  # the name `render_quality` is the kwarg's
 
 RENDERERS = ("auto", *RENDERER_CLASSES)
@@ -195,7 +194,7 @@ class FlowMujocoEnv(EnvBase):
 
     @classmethod
     def _renderer_name(cls, renderer: str, render_quality: str) -> str:
-        """Who draws ``pixels`` (a key of ``flowrl.render.RENDERERS``), or a one-line error for a choice that cannot."""
+        """Who draws ``pixels`` (a key of ``flowrl.render.RENDERER_CLASSES``), or a one-line error for a choice that cannot."""
         if renderer not in RENDERERS:
             raise ValueError(f"unknown renderer {renderer!r}; expected one of {list(RENDERERS)}")
         if renderer == "raster" and not cls.RASTER:

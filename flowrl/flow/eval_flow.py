@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 from flowrl.config_check import check_flow_eval_config
 from flowrl.errors import report_user_errors
 from flowrl.flow.dataset import load_pairs
@@ -53,8 +54,6 @@ def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: st
 
 def main() -> None:
     import hydra
-
-    from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_eval", version_base="1.3")
     @report_user_errors("flowrl-flow-eval")

@@ -2,7 +2,7 @@
 
 The authors' teacher was FlowNet 2.0 on 512x512 renders, downsampled to 84x84 (paper supplement). Its weights cannot
 be had here, so the image-only teacher is OpenCV's DIS flow (Kroeger et al., ECCV 2016) in the same pipeline; the
-exact teacher is the simulator's ground truth (``flowrl.flow.ground_truth``).
+exact teacher is the simulator's ground truth (the env's ``flow_gt``, ``flowrl.render``).
 """
 
 from __future__ import annotations

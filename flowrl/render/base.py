@@ -42,7 +42,10 @@ class ExactFlow(Protocol):
 
 
 class Renderer(Protocol):
-    """Draws a model's cameras for a batch of its physics states (``MjData`` as ``mj_step`` left them)."""
+    """Draws a model's cameras for a batch of its physics states (``MjData`` as ``mj_step`` left them).
+
+    Built as ``cls(model, size, quality, paint_background=None)`` (what ``flowrl.render.RENDERER_CLASSES`` holds).
+    """
 
     name: ClassVar[str]
     """What the env's ``renderer`` argument calls it: ``"mujoco"`` or ``"raster"``."""
