@@ -194,7 +194,7 @@ class FlowMujocoEnv(EnvBase):
 
     @classmethod
     def _renderer_name(cls, renderer: str, render_quality: str) -> str:
-        """Who draws ``pixels`` (a key of ``flowrl.render.RENDERER_CLASSES``), or a one-line error for a choice that cannot."""
+        """Who draws ``pixels`` (a key of ``flowrl.render.RENDERER_CLASSES``); a one-line error where it cannot."""
         if renderer not in RENDERERS:
             raise ValueError(f"unknown renderer {renderer!r}; expected one of {list(RENDERERS)}")
         if renderer == "raster" and not cls.RASTER:

@@ -268,7 +268,7 @@ class Raster2dRenderer:
             self.render_batch(datas, camera, out[:, 3 * k:3 * k + 3], backgrounds, channels_first=True)
 
     def exact_backward_flow(self, cameras: Sequence[str], frame_gap: int, num_envs: int) -> RasterFlow:
-        """The analytic flow of the fragments this renderer draws (:class:`~flowrl.render.raster_flow.RasterFlow`)."""
+        """The analytic flow of the fragments this renderer draws (a :class:`~flowrl.render.raster_flow.RasterFlow`)."""
         return RasterFlow(self, cameras, frame_gap, num_envs)
 
     def render(self, data: mujoco.MjData, camera: str, out: np.ndarray, background: Hashable = 0) -> None:
