@@ -39,7 +39,6 @@ from torchrl.envs import ParallelEnv
 from tqdm import tqdm
 
 from flowrl.envs import TASKS, make_env
-from flowrl.envs._arm2d import Arm2dEnv
 
 RENDER_SIZE = 84
 WARMUP_ENV_STEPS = 64
@@ -220,7 +219,7 @@ def _summarise(task: str, meter, chunks: list[dict], reference_chunks: list[dict
            "cpu_ratio_vs_reference": _spread([p / q for p, q in zip(per_cpu_s, ref_per_cpu_s)]), "repeats": chunks}
     if is_reference:
         row["mean_abs_diff_vs_flowrl_paper_frame"] = scene_diff
-    is_2d = issubclass(TASKS[task], Arm2dEnv)
+    is_2d = TASKS[task].RASTER   # the 2D tasks are the ones the raster renderer can draw
     row["meets_10x"] = None if is_reference else row["ratio_vs_reference"]["median"] >= TARGET_RATIO
     row["meets_400_per_core"] = (None if is_reference or not is_2d
                                  else row["per_core"]["median"] >= TARGET_PER_CORE_2D)

@@ -385,8 +385,8 @@ def _cumulative(stats: dict, function) -> float:
     return 0.0 if entry is None else entry[3]
 
 
-RENDER_FILES = ("_render.py", "_raster2d.py")
-"""flowrl.envs' renderer modules (MuJoCo's OpenGL path and, where a task has it, the OpenGL-free 2D one)."""
+RENDER_FILES = ("mujoco_gl.py", "raster.py", "raster_flow.py")
+"""flowrl.render's renderer modules (MuJoCo's OpenGL path and, where a task has it, the OpenGL-free 2D one)."""
 
 
 def _render_time(stats: dict) -> float:
@@ -417,7 +417,7 @@ def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
         total = cum(flowrl_train.train)
         env = cum(EnvBase.step_and_maybe_reset)
         render = _render_time(stats)
-        physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._robot_state)
+        physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._observations)
         rollout = cum(Collector.rollout)
         # GAE: RolloutValueGAE (values_from_rollout) runs the critic on the 'next' rows no row holds, then GAE's
         # recursion without a value network; make_gae's GAE runs the critic over the rollout and 'next' itself.
@@ -453,7 +453,7 @@ def profile_buckets(profiler: cProfile.Profile, system: str) -> dict:
         # what their renderers make on first use), so it belongs to the env buckets, not to "other"
         env = step + cum(VecNormalize.reset)
         render = _render_time(stats)
-        physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._robot_state)
+        physics = cum(Chaser2dEnv._advance) + cum(Chaser2dEnv._initialize_episode) + cum(Chaser2dEnv._observations)
         rollout = cum(OnPolicyAlgorithm.collect_rollouts)
         train = cum(PPO.train)
         optimizer = cum(torch.optim.Adam.step) + cum(torch.nn.utils.clip_grad_norm_) + cum(

@@ -17,7 +17,13 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
+from flowrl.envs import TASKS
 from flowrl.errors import UserValueError, report_user_errors
+from flowrl.run_logger import LOGGERS
+
+POLICIES = ("agent", "agent_sampled", "uniform", "untrained")
+"""The policies ``flowrl-eval`` can run: the trained agent (deterministic, then sampling), the uniform policy and an
+untrained agent of the run's architecture."""
 
 _MISSING = object()
 
@@ -107,9 +113,6 @@ def network_config(example: str) -> Rule:
 
 
 def _train_rules() -> dict[str, Rule]:
-    from flowrl.envs import TASKS
-    from flowrl.run_logger import LOGGERS
-
     return {
         "env.name": one_of(*TASKS), "env.frame_gap": positive_int(1), "input.name": text("diff"),
         "model.perception": text("nature"),
@@ -137,8 +140,6 @@ def check_train_config(cfg: DictConfig) -> None:
 
 
 def check_eval_config(cfg: DictConfig) -> None:
-    from flowrl.evaluate import POLICIES
-
     check_config(cfg, {"run_dir": text("outputs/train/chaser2d-diff-s0"),
                        "episodes": Rule(lambda v: _is_int(v) and v >= 2, "an integer >= 2 (for a standard error)",
                                         "32"),
@@ -147,16 +148,12 @@ def check_eval_config(cfg: DictConfig) -> None:
 
 
 def check_flow_data_config(cfg: DictConfig) -> None:
-    from flowrl.envs import TASKS
-
     check_config(cfg, {"task": one_of(*TASKS), "teacher": one_of("gt", "classical"), "pairs": positive_int(20000),
                        "frame_gap": optional(positive_int(1)), "seed": any_int(0), "batch": positive_int(8),
                        "out": text("data/flow/chaser2d_gt.h5"), "overwrite": boolean(False)})
 
 
 def check_flow_train_config(cfg: DictConfig) -> None:
-    from flowrl.envs import TASKS
-
     check_config(cfg, {"task": one_of(*TASKS), "dataset": text("data/flow/chaser2d_gt.h5"),
                        "variant": one_of("code", "paper"), "batch_size": positive_int(8),
                        "max_flow": optional(positive_number(20)), "loss_weighting": one_of("code", "balanced"),

@@ -35,7 +35,7 @@ from torchrl.envs.utils import RandomPolicy
 from tqdm import tqdm
 
 from flowrl import keys
-from flowrl.config_check import check_eval_config
+from flowrl.config_check import POLICIES, check_eval_config
 from flowrl.errors import UserFileNotFoundError, UserValueError, report_user_errors
 from flowrl.first_episode import first_episodes
 from flowrl.plotting.runs import CONFIG
@@ -44,8 +44,6 @@ from flowrl.run_checkpoint import (AGENT_KEYS, check_identity, identity, load_ag
 from flowrl.train import add_agent_transforms, build_agent, build_env
 from flowrl.train_env import freeze_normalizers
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
-
-POLICIES = ("agent", "agent_sampled", "uniform", "untrained")
 
 
 def load_run(run_dir: str | os.PathLike) -> tuple[DictConfig, dict]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torchrl.envs import EnvBase
 
-from flowrl.envs._base import FlowMujocoEnv
+from flowrl.envs._base import FlowMujocoEnv, StepOutcome
 from flowrl.envs.catcher2d import Catcher2dEnv
 from flowrl.envs.catcher3d import Catcher3dEnv
 from flowrl.envs.chaser2d import Chaser2dEnv
@@ -43,5 +43,5 @@ def make_env(task: str, num_envs: int = 1, seed: int | None = None, device: str 
     return TASKS[task](num_envs=num_envs, seed=seed, device=device, **task_kwargs)
 
 
-__all__ = ["TASKS", "make_env", "FlowMujocoEnv", "Chaser2dEnv", "Catcher2dEnv", "Chaser2dMultiTextureEnv",
+__all__ = ["TASKS", "make_env", "FlowMujocoEnv", "StepOutcome", "Chaser2dEnv", "Catcher2dEnv", "Chaser2dMultiTextureEnv",
            "Catcher3dEnv", "KeepUp3dEnv", "KeepUp3dHighPenaltyEnv", "HopperEnv", "SwimmerEnv", "WalkerEnv"]

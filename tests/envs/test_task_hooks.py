@@ -15,9 +15,8 @@ from torchrl.envs import check_env_specs
 
 import flowrl.envs
 from flowrl import keys
-from flowrl.envs import FlowMujocoEnv
+from flowrl.envs import FlowMujocoEnv, StepOutcome
 from flowrl.envs._arm2d import Arm2dEnv
-from flowrl.envs._base import StepOutcome
 
 ARENA = str(Path(flowrl.envs.__file__).with_name("chaser2d.xml"))
 """Chaser2d's MJCF (arm joints joint0, joint1, then the ball's slides target_x, target_y), by absolute path."""
