@@ -5,9 +5,18 @@ import sys
 
 import pytest
 import torch
+from absl import logging as absl_logging
 from hydra import compose, initialize_config_dir
 
 from flowrl.config import CONFIG_DIR
+
+# absl (dm_control's logging) makes its handler on whatever sys.stderr is when it is first imported: in a test
+# session, pytest's capture file. An in-process Hydra run (the `command` fixture) reconfigures logging, which
+# closes every handler, and absl's handler closes its stream unless it is sys.stderr at that moment; inside a
+# test that captures output it is not, so pytest's capture file was closed and the session died at its end ("I/O
+# operation on closed file") when a dm_control test ran before a `command` test. The process's own stderr is
+# never closed by absl.
+absl_logging.get_absl_handler().python_handler.setStream(sys.__stderr__)
 
 pytest_plugins = ["_arm2d_fixtures"]  # `make` and `arm2d` of tests/envs and tests/render (tests/_arm2d_fixtures.py)
 
