@@ -1,0 +1,3 @@
+- input=diff
+- seed=0
+- experiment=decisive_pilot_fast
