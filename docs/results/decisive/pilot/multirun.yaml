@@ -112,11 +112,11 @@ hydra:
     - hydra.sweep.dir=docs/results/decisive/pilot
     task:
     - experiment=decisive_pilot
-    - input=stack
+    - input=flow_gt
   job:
     name: train
     chdir: false
-    override_dirname: experiment=decisive_pilot,input=stack
+    override_dirname: experiment=decisive_pilot,input=flow_gt
     id: ???
     num: ???
     config_name: train
@@ -147,7 +147,7 @@ hydra:
       experiment: decisive_pilot
       logger: csv
       model: nature
-      input: stack
+      input: flow_gt
       env: chaser2d
       hydra/env: default
       hydra/callbacks: null
@@ -165,16 +165,20 @@ env:
   kwargs:
     target_velocity: 0.25
 input:
-  name: stack
-  env_kwargs: {}
+  name: flow_gt
+  env_kwargs:
+    gt_flow: true
   transforms:
-  - _target_: flowrl.transforms.FrameStackTransform
-    frame_gap: ${env.frame_gap}
+  - _target_: flowrl.transforms.GroundTruthFlowTransform
+    with_image: true
   agent:
     image_keys:
-    - pixels_stack
+    - flow_image
 model:
   perception: nature
+  network:
+    _target_: flowrl.modules.NatureCNN
+    _partial_: true
   precision: auto
 ppo:
   num_envs: 8

@@ -174,6 +174,9 @@ input:
     - pixels_diff
 model:
   perception: nature
+  network:
+    _target_: flowrl.modules.NatureCNN
+    _partial_: true
   precision: auto
 ppo:
   num_envs: 8
