@@ -190,9 +190,13 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True, hydra_con
 
     frames_per_batch = ppo.num_envs * ppo.steps_per_env
     policy = collection_policy(agent.actor, agent.value_head) if rollout_values else agent.actor
+    # return_same_td: the collector hands out its own buffer instead of a deep copy of every rollout (~7% of a
+    # diff run's time); each rollout is used up before the next one overwrites it, and the keys GAE adds go into a
+    # shallow copy, so the buffer keeps the collector's own keys.
     collector = Collector(env, policy, frames_per_batch=frames_per_batch,
                           total_frames=max(cfg.total_frames - frames, frames_per_batch),
-                          auto_register_policy_transforms=False)  # add_agent_transforms did it already
+                          auto_register_policy_transforms=False,  # add_agent_transforms did it already
+                          return_same_td=True)
     bar = tqdm(total=cfg.total_frames, initial=frames, desc=cfg.run_name, unit="frame", disable=not progress)
     bounds = env.action_spec.space
     action_bound = float(torch.maximum(bounds.low.abs(), bounds.high.abs()).max())
@@ -201,7 +205,7 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True, hydra_con
     for data in collector:
         # Advantages once per rollout, as the code computes them
         with torch.no_grad(), set_recurrent_mode(agent.lstm is not None):
-            data = gae(data)
+            data = gae(data.clone(False))
         losses = []
         # The loss reads only the root (observation, action, old log-prob and value, advantage, target):
         # gathering "next" too would copy twice the pixels every minibatch needs.
