@@ -27,6 +27,7 @@ from typing import Any, List, Mapping, Optional, Sequence, TypeVar
 import numpy as np
 from omegaconf import MISSING
 
+from flowrl.errors import UserValueError, report_user_errors
 from flowrl.plotting.aggregate import FinalScore, final_score, group_runs, relative_scores, seed_curve
 from flowrl.plotting.draw import Line, RelativePoints, draw_curves, draw_relative
 from flowrl.plotting.figures import FIGURES, GENERIC, INPUT_LABELS, FigureSpec
@@ -205,16 +206,12 @@ def main() -> None:
                                              "help": {"app_name": "flowrl-plot", "header": HELP_HEADER}}})
 
     @hydra.main(config_path=None, config_name="plot", version_base="1.3")
+    @report_user_errors("flowrl-plot")
     def run(cfg: Any) -> None:
         if OmegaConf.is_missing(cfg, "sweep_dir"):
-            raise SystemExit("flowrl-plot: sweep_dir= is required: flowrl-plot sweep_dir=<a flowrl-train multirun "
-                             "or run directory> [figure=...] [out=...]")
-        options = OmegaConf.to_container(cfg, resolve=True)
-        try:
-            paths = plot_sweep(**options)
-        except (SweepError, ValueError) as err:
-            raise SystemExit(f"flowrl-plot: {err}") from None
-        for path in paths:
+            raise UserValueError("sweep_dir= is required: flowrl-plot sweep_dir=<a flowrl-train multirun or run "
+                                 "directory> [figure=...] [out=...]")
+        for path in plot_sweep(**OmegaConf.to_container(cfg, resolve=True)):
             print(path)
 
     run()

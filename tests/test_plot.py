@@ -275,5 +275,5 @@ def test_command_line(two_inputs, tmp_path):
 def test_command_line_error_is_one_line(tmp_path):
     out = subprocess.run([sys.executable, "-m", "flowrl.plot", f"sweep_dir={tmp_path}"], capture_output=True,
                          text=True, timeout=300, cwd=tmp_path)
-    assert out.returncode == 1
-    assert re.fullmatch(r"flowrl-plot: no runs under \S+: expected .*\n", out.stderr)
+    assert out.returncode == 2  # a usage error, as every flowrl command reports one
+    assert re.fullmatch(r"flowrl-plot: error: no runs under \S+: expected .*\n", out.stderr)

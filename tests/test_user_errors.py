@@ -51,7 +51,7 @@ def test_flowrl_train_refuses_a_bad_value_before_any_directory_exists(tmp_path):
 
 
 def test_every_command_reports_a_user_error_in_one_line(tmp_path, command):
-    from flowrl import evaluate
+    from flowrl import evaluate, plot
     from flowrl.flow import eval_flow, make_dataset, train_flow
 
     data, net = tmp_path / "d.h5", tmp_path / "none.pt"
@@ -67,6 +67,8 @@ def test_every_command_reports_a_user_error_in_one_line(tmp_path, command):
          f"flowrl-flow-train: error: flow dataset {data} does not exist: create it with `flowrl-flow-data"),
         (eval_flow.main, [f"checkpoint={net}", f"dataset={data}", f"out_dir={tmp_path / 'eval'}"],
          f"flowrl-flow-eval: error: flow dataset {data} does not exist"),
+        (plot.main, [], "flowrl-plot: error: sweep_dir= is required"),
+        (plot.main, [f"sweep_dir={tmp_path}"], f"flowrl-plot: error: no runs under {tmp_path}"),
     ]
     for main, args, expected in cases:
         code, err = command(main, *args)

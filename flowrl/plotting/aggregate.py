@@ -15,6 +15,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from flowrl.errors import UserValueError
 from flowrl.plotting.runs import Condition, Run, SweepError
 
 
@@ -67,7 +68,7 @@ def group_runs(runs: Sequence[Run]) -> dict[Condition, list[Run]]:
 def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
     """Each value replaced by the mean of itself and the ``window - 1`` values before it (fewer at the start)."""
     if window < 1:
-        raise ValueError(f"smoothing window must be >= 1 logged points, got {window}")
+        raise UserValueError(f"smoothing window must be >= 1 logged points, got {window}")
     sums = np.cumsum(np.concatenate([[0.0], values]))
     idx = np.arange(1, values.size + 1)
     start = np.maximum(idx - window, 0)
@@ -82,7 +83,7 @@ def common_span(group: Sequence[Run]) -> tuple[float, float]:
 def seed_curve(group: Sequence[Run], points: int = 200, smooth: int = 1) -> SeedCurve:
     """Mean ± std over the seeds of one condition, each seed smoothed then interpolated onto a shared grid."""
     if points < 2:
-        raise ValueError(f"points must be >= 2 grid points, got {points}")
+        raise UserValueError(f"points must be >= 2 grid points, got {points}")
     start, end = common_span(group)
     frames = np.linspace(start, end, points) if end > start else np.array([end])
     curves = np.stack([np.interp(frames, run.steps, trailing_mean(run.values, smooth)) for run in group])
@@ -108,7 +109,7 @@ def final_score(group: Sequence[Run], window: float = 0.1) -> FinalScore:
     batch of episodes from deciding the table.
     """
     if not 0.0 <= window <= 1.0:
-        raise ValueError(f"final_window must be a fraction of the run in [0, 1], got {window}")
+        raise UserValueError(f"final_window must be a fraction of the run in [0, 1], got {window}")
     start, end = common_span(group)
     lo = max(start, end * (1.0 - window))
     return FinalScore(group[0].condition, end, tuple(window_mean(r.steps, r.values, lo, end) for r in group))

@@ -18,6 +18,8 @@ import numpy as np
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from flowrl.errors import UserValueError
+
 CONFIG = Path(".hydra") / "config.yaml"
 HYDRA_CONFIG = Path(".hydra") / "hydra.yaml"
 SCALARS = Path("logs") / "scalars"
@@ -28,7 +30,7 @@ SPEED_KEY = "env.kwargs.target_velocity"
 log = logging.getLogger(__name__)
 
 
-class SweepError(ValueError):
+class SweepError(UserValueError):
     """A directory that cannot be plotted: missing, empty, mixed, or holding a broken run."""
 
 
