@@ -28,6 +28,7 @@ SCORE_STEPS = np.arange(2048, TOTAL + 1, 2048)  # 10 rows; with last_fraction 0.
 PLAN = {
     "setting": SETTING, "seeds": [10, 11, 12, 13, 14], "alpha": 0.05, "metric": "eval_score",
     "secondary": "train_score_last", "last_fraction": 0.2, "min_seeds": 3, "episodes": 4,
+    "eval_seed": 2000003,
     "comparisons": [{"id": "flow_gt > image", "claim": 1, "a": "flow_gt", "b": "image"},
                     {"id": "diff ~ flow_gt", "claim": 3, "a": "diff", "b": "flow_gt", "margin": 0.8}],
     "indicative": [{"id": "flow_gt >= flow", "claim": 5, "a": "flow_gt", "b": "flow"}],
@@ -46,7 +47,7 @@ def train_scores(inp: str, seed: int) -> np.ndarray:
 
 
 def write_run(root: Path, inp: str, seed: int, frames: int = TOTAL, eval_frames: int | None = TOTAL,
-              episodes: int = 4, **config_changes) -> Path:
+              episodes: int = 4, eval_seed: int = 2000003, **config_changes) -> Path:
     run = root / f"{inp}-s{seed}"
     config = {"env": {"name": "chaser2d", "frame_gap": 1, "kwargs": {"target_velocity": 0.5}},
               "input": {"name": inp}, "model": {"perception": "nature"}, "seed": seed, "total_frames": TOTAL,
@@ -65,7 +66,7 @@ def write_run(root: Path, inp: str, seed: int, frames: int = TOTAL, eval_frames:
     if eval_frames is not None:
         score = eval_scores(inp, seed)[:episodes]
         summary = {"run_dir": str(run), "task": "chaser2d", "input": inp, "frames": eval_frames,
-                   "episodes": episodes, "seed": 2000003,
+                   "episodes": episodes, "seed": eval_seed,
                    "policies": {"agent": {"score": score, "return": [10 * s for s in score]},
                                 "uniform": {"score": [0.0] * episodes, "return": [0.0] * episodes}}}
         (run / "eval.json").write_text(json.dumps(summary))
@@ -122,7 +123,7 @@ def test_compare_end_to_end_matches_the_hand_computed_values(sweep, tmp_path):
     assert main["id"] == "flow_gt > image" and main["values_a"] == pytest.approx(a) and main["seeds_b"] == [10, 11, 12]
     assert (main["t"], main["df"]) == pytest.approx((t, df))
     assert main["p"] == pytest.approx(2 * stats.t.sf(abs(t), df))
-    assert main["p_holm"] == pytest.approx(main["p"])  # the other confirmatory comparison has too few seeds
+    assert main["p_holm"] == pytest.approx(min(1.0, 2 * main["p"]))  # the other one, short of seeds, counts as p = 1
     assert main["se_a"] == pytest.approx(math.sqrt(va)) and main["ratio"] == pytest.approx(np.mean(a) / np.mean(b))
     assert main["verdict"] == "supported"
     assert margin["n_a"] == 2 and margin["verdict"] == "indicative" and margin["p_holm"] is None
@@ -214,6 +215,9 @@ def bad_plan(tmp_path, **changes) -> Path:
      "runs again/image-s10 and image-s10 are both input=image seed=10"),
     (lambda root, tmp: write_run(root, "image", 13, episodes=3),
      "run image-s13: eval.json holds 3 agent episodes (episodes=3), the plan requires 4; rerun flowrl-eval"),
+    (lambda root, tmp: write_run(root, "image", 13, eval_seed=7),
+     "run image-s13: eval.json was made with seed=7, the plan requires eval_seed=2000003; rerun flowrl-eval "
+     "run_dir=<the run> seed=2000003"),
 ])
 def test_a_run_the_plan_does_not_admit_is_one_line_naming_it(sweep, command, make, expected):
     root, plan = sweep

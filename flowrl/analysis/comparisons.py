@@ -1,14 +1,15 @@
 """The plan's comparison families tested on the runs' values, and the pre-registered verdict rules.
 
 Each comparison (a, b, margin m) is Welch's two-sided t-test of the seeds of ``a`` against ``m`` times the seeds of
-``b`` (:mod:`flowrl.analysis.stats`). The comparisons with at least ``min_seeds`` completed seeds on both sides form
-the family whose p-values are Holm-corrected together; a comparison whose t is undefined (both samples constant)
-stays in the family as p = 1, so the family is as large as planned. The verdict of a confirmatory comparison is
+``b`` (:mod:`flowrl.analysis.stats`). Every comparison of a family enters its Holm correction, so the family is as
+large as the plan made it whatever the runs turn out to be: a comparison with fewer than ``min_seeds`` completed
+seeds on a side, or whose t is undefined (both samples constant), counts as p = 1 there. The verdict of a
+confirmatory comparison is
 
 * ``supported``: ``p_holm < alpha`` and ``mean(a) > m * mean(b)``;
 * ``contradicted``: ``p_holm < alpha`` and ``mean(a) < m * mean(b)``;
 * ``undecided``: otherwise (t undefined included);
-* ``indicative``: fewer than ``min_seeds`` seeds on a side (only its uncorrected p is shown).
+* ``indicative``: fewer than ``min_seeds`` seeds on a side (only its uncorrected p is shown, no corrected one).
 
 The plan's indicative family is corrected on its own and always labelled ``indicative``; the secondary metric gets
 the same tests and no verdict at all. A claim is ``contradicted`` if any of its confirmatory comparisons is,
@@ -65,8 +66,8 @@ class ComparisonResult:
     p: float | None
     """Two-sided, uncorrected."""
     p_holm: float | None
-    in_family: bool
-    """Whether it entered its family's Holm correction (at least ``min_seeds`` seeds on both sides)."""
+    enough_seeds: bool
+    """At least ``min_seeds`` completed seeds on both sides (else it counts as p = 1 in its family's correction)."""
     verdict: str | None
     note: str
 
@@ -83,8 +84,9 @@ def _note(comparison: Comparison, n_a: int, n_b: int, min_seeds: int, test: Welc
     empty = [name for name, n in ((comparison.a, n_a), (comparison.b, n_b)) if n == 0]
     notes = [f"no completed runs of {' and '.join(empty)}"] if empty else []
     if n_a < min_seeds or n_b < min_seeds:
-        notes.append(f"fewer than min_seeds={min_seeds} seeds a side (n_a={n_a}, n_b={n_b}): outside the Holm "
-                     f"family, " + ("p uncorrected" if test is not None else "no test below 2 seeds a side"))
+        notes.append(f"fewer than min_seeds={min_seeds} seeds a side (n_a={n_a}, n_b={n_b}): no verdict, counted in "
+                     f"the Holm family as p = 1, " + ("p uncorrected" if test is not None
+                                                      else "no test below 2 seeds a side"))
     elif not test.defined:
         notes.append("t undefined: both samples are constant; counted in the Holm family as p = 1")
     if family == INDICATIVE:
@@ -92,8 +94,8 @@ def _note(comparison: Comparison, n_a: int, n_b: int, min_seeds: int, test: Welc
     return "; ".join(notes)
 
 
-def _verdict(in_family: bool, p_holm: float | None, diff: float | None, alpha: float) -> str:
-    if not in_family:
+def _verdict(enough_seeds: bool, p_holm: float | None, diff: float | None, alpha: float) -> str:
+    if not enough_seeds:
         return INDICATIVE
     if p_holm is None or p_holm >= alpha:
         return UNDECIDED
@@ -118,7 +120,7 @@ def compare_family(comparisons: Sequence[Comparison], runs: Sequence[RunValues],
         def of(name: str) -> float | None:  # a statistic of the test, None where there is no test (n < 2)
             return None if test is None else getattr(test, name)
 
-        in_family = sa.n >= plan.min_seeds and sb.n >= plan.min_seeds
+        enough_seeds = sa.n >= plan.min_seeds and sb.n >= plan.min_seeds
         diff = test.diff if test is not None else (
             None if sa.mean is None or sb.mean is None else sa.mean - comparison.margin * sb.mean)
         rows.append(dict(
@@ -127,12 +129,12 @@ def compare_family(comparisons: Sequence[Comparison], runs: Sequence[RunValues],
             n_a=sa.n, mean_a=sa.mean, se_a=sa.se, n_b=sb.n, mean_b=sb.mean, se_b=sb.se, diff=diff,
             ci_low=of("ci_low"), ci_high=of("ci_high"), ratio=ratio(sa.mean, sb.mean),
             hedges_g=hedges_g(values_a, values_b), t=of("t"), df=of("df"), p=of("p"),
-            in_family=in_family,
+            enough_seeds=enough_seeds,
             note=_note(comparison, sa.n, sb.n, plan.min_seeds, test, family)))
-    members = [row for row in rows if row["in_family"]]
-    adjusted = holm([1.0 if row["p"] is None else row["p"] for row in members])
-    for row, p_holm in zip(members, adjusted):
-        row["p_holm"] = None if row["p"] is None else p_holm
+    # The whole family, a comparison short of seeds or without a defined t as p = 1: the correction the plan fixed
+    adjusted = holm([row["p"] if row["enough_seeds"] and row["p"] is not None else 1.0 for row in rows])
+    for row, p_holm in zip(rows, adjusted):
+        row["p_holm"] = p_holm if row["enough_seeds"] and row["p"] is not None else None
     results = []
     for row in rows:
         row.setdefault("p_holm", None)
@@ -141,7 +143,7 @@ def compare_family(comparisons: Sequence[Comparison], runs: Sequence[RunValues],
         elif family == INDICATIVE:
             row["verdict"] = INDICATIVE
         else:
-            row["verdict"] = _verdict(row["in_family"], row["p_holm"], row["diff"], plan.alpha)
+            row["verdict"] = _verdict(row["enough_seeds"], row["p_holm"], row["diff"], plan.alpha)
         results.append(ComparisonResult(**row))
     return results
 

@@ -15,6 +15,7 @@ family silently)::
     last_fraction: 0.1            # train_score_last: mean of the training scores logged after this last fraction
     min_seeds: 3                  # fewer completed seeds on either side: "indicative", no verdict
     episodes: 32                  # every eval.json must hold this many episodes
+    eval_seed: 2000003            # and be made with this flowrl-eval seed (null: any)
     comparisons:                  # the confirmatory family: one Holm correction over it
       - {id: "flow_gt > image", claim: 1, a: flow_gt, b: image}            # predicts mean(a) > margin * mean(b)
       - {id: "diff ~ flow_gt", claim: 3, a: diff, b: flow_gt, margin: 0.8} # margin defaults to 1
@@ -45,7 +46,7 @@ METRICS = {
 """The per-run values a plan can test (:mod:`flowrl.analysis.values` computes them)."""
 
 PLAN_KEYS = ("setting", "seeds", "alpha", "metric", "secondary", "last_fraction", "min_seeds", "episodes",
-             "comparisons", "indicative", "claims")
+             "eval_seed", "comparisons", "indicative", "claims")
 COMPARISON_KEYS = ("id", "claim", "a", "b", "margin")
 
 
@@ -79,6 +80,7 @@ class Plan:
     last_fraction: float = 0.1
     min_seeds: int = 3
     episodes: int = 32
+    eval_seed: int | None = None
 
     @property
     def total_frames(self) -> int:
@@ -93,7 +95,8 @@ class Plan:
         """The plan as plain data (for compare.json, so the result file says what it tested)."""
         return {"setting": self.setting, "seeds": list(self.seeds), "alpha": self.alpha, "metric": self.metric,
                 "secondary": self.secondary, "last_fraction": self.last_fraction, "min_seeds": self.min_seeds,
-                "episodes": self.episodes, "comparisons": [vars(c) for c in self.comparisons],
+                "episodes": self.episodes, "eval_seed": self.eval_seed,
+                "comparisons": [vars(c) for c in self.comparisons],
                 "indicative": [vars(c) for c in self.indicative], "claims": self.claims}
 
 
@@ -197,6 +200,9 @@ def parse_plan(raw: Any, where: str = "plan") -> Plan:
     episodes = raw.get("episodes", defaults.episodes)
     _check(_is_int(episodes) and episodes >= 2, where,
            f"episodes={episodes!r} is not valid: expected an integer >= 2 (flowrl-eval's episodes=)")
+    eval_seed = raw.get("eval_seed", defaults.eval_seed)
+    _check(eval_seed is None or _is_int(eval_seed), where,
+           f"eval_seed={eval_seed!r} is not valid: expected flowrl-eval's seed= as an integer, or null for any")
 
     comparisons = _family(raw, "comparisons", where, required=True)
     indicative = _family(raw, "indicative", where, required=False)
@@ -221,7 +227,7 @@ def parse_plan(raw: Any, where: str = "plan") -> Plan:
 
     return Plan(setting=setting, seeds=tuple(seeds), comparisons=comparisons, indicative=indicative, claims=claims,
                 alpha=float(alpha), metric=metric, secondary=secondary, last_fraction=float(last_fraction),
-                min_seeds=min_seeds, episodes=episodes)
+                min_seeds=min_seeds, episodes=episodes, eval_seed=eval_seed)
 
 
 def load_plan(path: str | Path) -> Plan:

@@ -106,11 +106,12 @@ def _metric_sections(block: dict, title: str, with_verdict: bool, alpha: float) 
         results = block[family]
         if not results:
             continue
-        members = sum(r["in_family"] for r in results)
+        short = len(results) - sum(r["enough_seeds"] for r in results)
         lines += [f"## {title}, {what}", "",
                   f"`{block['metric']}`: {block['description']}. Welch's two-sided t-test of a against m·b; "
-                  f"Holm's correction over the {members} comparison(s) of this family with enough seeds "
-                  f"(alpha = {alpha:g}).", "", *_comparison_table(results, with_verdict), ""]
+                  f"Holm's correction over the {len(results)} comparison(s) of this family (alpha = {alpha:g})"
+                  + (f", {short} of them short of seeds and counted as p = 1" if short else "") + ".", "",
+                  *_comparison_table(results, with_verdict), ""]
     return lines
 
 

@@ -99,7 +99,7 @@ def check_run(config: dict[str, Any], plan: Plan, name: str) -> tuple[str, int]:
 
 
 def read_eval(path: Path, config: dict[str, Any], plan: Plan, name: str) -> dict:
-    """``eval.json``, checked to be of this run and of the plan's episode count."""
+    """``eval.json``, checked to be of this run and of the plan's episode count and evaluation seed."""
     try:
         summary = json.loads(path.read_text())
         scores = summary["policies"]["agent"]["score"]
@@ -118,6 +118,9 @@ def read_eval(path: Path, config: dict[str, Any], plan: Plan, name: str) -> dict
         raise RunValueError(f"run {name}: {path.name} holds {len(scores)} agent episodes (episodes={episodes!r}), "
                             f"the plan requires {plan.episodes}; rerun flowrl-eval run_dir=<the run> "
                             f"episodes={plan.episodes}")
+    if plan.eval_seed is not None and summary.get("seed") != plan.eval_seed:
+        raise RunValueError(f"run {name}: {path.name} was made with seed={summary.get('seed')!r}, the plan requires "
+                            f"eval_seed={plan.eval_seed}; rerun flowrl-eval run_dir=<the run> seed={plan.eval_seed}")
     if not all(isinstance(s, (int, float)) and np.isfinite(s) for s in scores):
         raise RunValueError(f"run {name}: {path.name} has a non-finite agent score; rerun flowrl-eval on this run")
     return summary

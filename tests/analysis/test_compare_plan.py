@@ -34,6 +34,7 @@ def test_a_plan_parses_with_its_defaults():
     assert plan.comparisons[0].margin == 1.0 and plan.indicative[0].claim == "5"
     assert (plan.alpha, plan.metric, plan.secondary, plan.last_fraction, plan.min_seeds, plan.episodes) == \
         (0.05, "eval_score", "train_score_last", 0.1, 3, 32)
+    assert plan.eval_seed is None and parse_plan({**PLAN, "eval_seed": 2000003}).eval_seed == 2000003
     assert plan.claims == {"1": "the flow agent beats image"}
     assert plan.inputs() == ["flow_gt", "image", "diff", "flow"]
 
@@ -62,6 +63,7 @@ def comparison(**changes):
     (with_changes(metric="eval/score"), "metric='eval/score' is not valid: expected one of"),
     (with_changes(secondary="eval_score"), "secondary='eval_score' is the primary metric too"),
     (with_changes(min_seeds=1), "min_seeds=1 is not valid: expected an integer >= 2"),
+    (with_changes(eval_seed="2000003"), "eval_seed='2000003' is not valid: expected flowrl-eval's seed= as an integer"),
     (with_changes(last_fraction=0), "last_fraction=0 is not valid"),
     (with_changes(setting={"env.name": "chaser2d"}), "the setting must fix total_frames"),
     (with_changes(claims={1: "x", 2: "a claim nothing tests"}), "claim 2 has no comparison"),

@@ -41,7 +41,7 @@ def test_verdict_rules_on_constructed_samples(a, b, verdict):
     (result,) = confirmatory(plan, runs(x=a, y=b))
     assert result.verdict == verdict
     assert result.p == pytest.approx(stats.ttest_ind(a, b, equal_var=False).pvalue)
-    assert result.in_family == (verdict != "indicative")
+    assert result.enough_seeds == (verdict != "indicative")
     assert result.p_holm == (None if verdict == "indicative" else pytest.approx(result.p))  # a family of one
     assert (result.n_a, result.n_b, result.seeds_a) == (len(a), len(b), SEEDS[:len(a)])
 
@@ -83,6 +83,17 @@ def test_constant_samples_stay_undecided_and_count_in_the_family_as_p_one():
     assert constant.verdict == "undecided" and constant.t is None and constant.p is None
     assert constant.p_holm is None and "t undefined" in constant.note and constant.diff == 2.0
     assert clear.p_holm == pytest.approx(min(1.0, 2 * clear.p))  # the family still has two members
+
+
+def test_a_comparison_short_of_seeds_still_counts_in_the_family_as_p_one():
+    """The family keeps the size the plan gave it: two comparisons, one with two seeds a side, correct as [p, 1]."""
+    values = runs(x=HIGH, y=LOW, z=HIGH[:2], w=LOW[:2])
+    short, full = confirmatory(plan_of([("z > w", 1, "z", "w"), ("x > y", 2, "x", "y")]), values)
+    assert short.verdict == "indicative" and short.p is not None and short.p_holm is None
+    assert "counted in the Holm family as p = 1" in short.note
+    assert full.p_holm == pytest.approx(min(1.0, 2 * full.p))
+    (alone,) = confirmatory(plan_of([("x > y", 2, "x", "y")]), values)
+    assert alone.p_holm == pytest.approx(full.p)
 
 
 def test_a_condition_without_runs_is_indicative_and_named():
