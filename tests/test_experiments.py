@@ -6,6 +6,7 @@ import functools
 import shlex
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -13,14 +14,19 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.types import RunMode
 
+from flowrl.analysis.plan import load_plan
+from flowrl.analysis.values import check_run
 from flowrl.config import CONFIG_DIR
 from flowrl.plot import plot_sweep
 from flowrl.plotting.figures import FIGURES, condition_label
+from flowrl.plotting.runs import read_config
+from flowrl.run_checkpoint import write_run_config
 
 # Runs per figure as the headers state them: tasks x conditions x seeds over all of the figure's commands.
 EXPECTED_RUNS = {"fig3_standard": 3 * 4 * 8, "fig5_dynamic": 4 * 7 * 3, "fig6_speed": 4 * 7 * 3,
                  "figS4_motion_repr": 4 * 5 * 3, "fig7_scratch": 6 * 4 * 3, "cpu_repro": 2 * 5 * 3,
-                 "decisive_pilot": 1 * 3 * 1, "decisive_pilot_fast": 1 * 3 * 1}
+                 "decisive_pilot": 1 * 3 * 1, "decisive_pilot_fast": 1 * 3 * 1,
+                 "decisive": 1 * 4 * 5 + 1 * 2 * 5 + 1 * 1 * 5}
 SINGLE_RUN_PRESETS = {"cpu_quick", "cpu_learning"}
 """Experiment configs that are one run's settings, not a figure's sweep."""
 
@@ -115,7 +121,7 @@ def test_fig6_frame_gap_reaches_the_motion_inputs(compose_train):
     assert cfg.env.name == "catcher2d" and cfg.env.kwargs.target_velocity == 0.25
 
 
-@pytest.mark.parametrize("figure_name", ["fig5_dynamic", "fig6_speed"])
+@pytest.mark.parametrize("figure_name", ["fig5_dynamic", "fig6_speed", "decisive"])
 def test_lstm_figures_train_the_lstm_with_the_authors_value_loss(figure_name):
     """input=lstm gets the authors' all-pairs value loss (the paper's curve), lstm_per_sample the corrected one,
     every feed-forward input the per-sample loss; outside the figures input=lstm is per-sample."""
@@ -132,6 +138,31 @@ def test_lstm_figures_train_the_lstm_with_the_authors_value_loss(figure_name):
 
 def test_standard_figure_seeds_as_the_paper():
     assert {job[5] for job in figure_jobs("fig3_standard")} == set(range(8))  # §4.1: 8 models per condition
+
+
+DECISIVE_PLAN = Path(__file__).parents[1] / "docs" / "results" / "decisive" / "plan.yaml"
+PILOT_SEEDS = {0, 1}
+
+
+def test_decisive_sweep_is_what_its_preregistered_plan_tests(tmp_path):
+    """Every run of experiment=decisive, its config saved as flowrl-train saves it, passes flowrl-compare's check
+    of the plan's setting and seeds (none a pilot seed); the plan tests only inputs the sweep runs, each LSTM with
+    its value loss, and the main command runs seed by seed, so an early stop leaves whole seeds."""
+    plan = load_plan(DECISIVE_PLAN)
+    assert not PILOT_SEEDS & set(plan.seeds)
+    jobs = figure_jobs("decisive")
+    assert {job[5] for job in jobs} == set(plan.seeds)
+    assert set(plan.inputs()) == {job[1] for job in jobs}
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        for inp in sorted({job[1] for job in jobs}):
+            job_cfg = compose("train", overrides=["experiment=decisive", f"input={inp}", f"seed={plan.seeds[0]}"])
+            write_run_config(tmp_path / inp, job_cfg)
+            assert check_run(read_config(tmp_path / inp), plan, inp) == (inp, plan.seeds[0])
+            assert job_cfg.ppo.value_loss == ("all_pairs" if inp == "lstm" else "per_sample")
+        cfg = compose("train", overrides=["experiment=decisive"], return_hydra_config=True)
+    main = [dict(o.split("=") for o in job) for job in sweep_jobs(cfg, [])]
+    assert [int(job["seed"]) for job in main] == [seed for seed in plan.seeds for _ in range(4)]
+    assert [job["input"] for job in main[:4]] == ["image", "stack", "diff", "flow_gt"]
 
 
 def test_joblib_launcher_composes():

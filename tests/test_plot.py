@@ -253,7 +253,7 @@ def test_a_foreign_hydra_run_is_an_error(tmp_path):
 
 
 def test_unknown_figure_and_bad_options_are_clear_errors(two_inputs):
-    expected = r"unknown figure 'fig9'; expected one of \['cpu_repro', 'decisive_pilot', 'decisive_pilot_fast', 'fig3"
+    expected = r"unknown figure 'fig9'; expected one of \['cpu_repro', 'decisive', 'decisive_pilot', 'decisive_pilot_fast', 'fig3"
     with pytest.raises(SweepError, match=expected):
         plot_sweep(two_inputs, figure="fig9")
     with pytest.raises(ValueError, match="final_window must be a fraction"):

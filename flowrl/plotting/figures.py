@@ -89,6 +89,9 @@ FIGURES: dict[str, FigureSpec] = {spec.name: spec for spec in (
     FigureSpec("decisive_pilot_fast", "Pilot: Chaser2d, ball at 0.5 m/s (docs/results/decisive/pilot_fast/)",
                ("chaser2d",), _nature("image", "diff", "flow_gt"), linestyles={"flow_gt": "--"},
                colour_of={"flow_gt": "flow"}),
+    FigureSpec("decisive", "The decisive comparison: Chaser2d, seeds 10-14 (docs/results/decisive/)", ("chaser2d",),
+               _nature("image", "stack", "diff", "flow_gt", "lstm", "lstm_per_sample", "flow"),
+               linestyles={"flow_gt": "--"}, colour_of={"flow_gt": "flow"}),
 )}
 GENERIC = FigureSpec("sweep", "flowrl sweep")
 """The layout of a directory that is no paper figure: every task and condition found."""

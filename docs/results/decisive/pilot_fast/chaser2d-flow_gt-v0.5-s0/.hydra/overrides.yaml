@@ -1,0 +1,3 @@
+- input=flow_gt
+- seed=0
+- experiment=decisive_pilot_fast

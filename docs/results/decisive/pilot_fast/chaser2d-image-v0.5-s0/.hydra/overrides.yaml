@@ -1,0 +1,3 @@
+- input=image
+- seed=0
+- experiment=decisive_pilot_fast
