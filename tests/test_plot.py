@@ -277,3 +277,23 @@ def test_command_line_error_is_one_line(tmp_path):
                          text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 2  # a usage error, as every flowrl command reports one
     assert re.fullmatch(r"flowrl-plot: error: no runs under \S+: expected .*\n", out.stderr)
+
+
+@pytest.mark.parametrize("panels", [1, 3])
+def test_a_long_figure_title_stays_inside_the_figure(panels):
+    """The title is wrapped to the figure's width: its drawn extent lies within the figure, and no word is lost."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from flowrl.plotting.draw import PANEL_INCHES, fit_title
+
+    title = "The decisive comparison: Chaser2d, seeds 10-14 (docs/results/decisive/final/), " * 2
+    fig = Figure(figsize=(PANEL_INCHES[0] * panels, PANEL_INCHES[1] + 0.9), layout="constrained")
+    fig.subplots(1, panels)
+    fitted = fit_title(title, fig.get_figwidth())
+    text = fig.suptitle(fitted)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    extent, figure = text.get_window_extent(canvas.get_renderer()), fig.bbox
+    assert figure.x0 <= extent.x0 and extent.x1 <= figure.x1
+    assert fitted.split() == title.split() and (panels == 3 or "\n" in fitted)

@@ -7,6 +7,7 @@ backend is chosen or needed, so plotting works headless and importing this modul
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -16,6 +17,8 @@ import numpy as np
 from flowrl.plotting.aggregate import SeedCurve
 
 PANEL_INCHES = (4.2, 3.0)
+TITLE_CHARS_PER_INCH = 9
+"""How many characters of the (12 pt) figure title fit in an inch of figure width, with room to spare."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,12 @@ def _grid(count: int, columns: int):
     return fig, axes[:count]
 
 
+def fit_title(title: str, width_inches: float) -> str:
+    """``title`` broken into lines that fit a figure ``width_inches`` wide (a one-panel figure is only 4.2 inches,
+    too narrow for a long title on one line: matplotlib would cut it off at both edges)."""
+    return textwrap.fill(title, width=max(20, int(TITLE_CHARS_PER_INCH * width_inches)), break_long_words=False)
+
+
 def _legend_and_save(fig, axes, title: str, path: Path) -> Path:
     """One legend for all panels, below them, about two entries per panel column wide."""
     handles, labels = {}, []
@@ -57,7 +66,7 @@ def _legend_and_save(fig, axes, title: str, path: Path) -> Path:
             if label not in handles:
                 handles[label] = handle
                 labels.append(label)
-    fig.suptitle(title)
+    fig.suptitle(fit_title(title, fig.get_figwidth()))
     columns = len({ax.get_subplotspec().colspan.start for ax in axes})
     fig.legend([handles[label] for label in labels], labels, loc="outside lower center",
                ncols=max(1, min(len(labels), 2 * columns)), frameon=False)
