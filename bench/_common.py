@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import time
 from pathlib import Path
 
 from flowrl.errors import positive_int  # noqa: F401  (the benchmarks' argparse type)
@@ -28,3 +29,43 @@ def git_sha() -> str | None:
     except (OSError, subprocess.CalledProcessError):
         return None
 
+
+def _cpu_seconds_of(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` (all its threads) from /proc; 0 where it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()  # the command name may contain spaces
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (proc(5))
+
+
+class Stamps:
+    """Wall and process-CPU time stamps, one as each PPO iteration ends."""
+
+    def __init__(self):
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self._children: dict[int, float] = {}  # pid -> CPU seconds when last seen (exited workers keep theirs)
+
+    def stamp(self) -> None:
+        import multiprocessing
+
+        self.wall.append(time.perf_counter())
+        # every thread of this process (torch, llvmpipe's rasterisers) and of its env worker processes
+        for child in multiprocessing.active_children():
+            self._children[child.pid] = max(self._children.get(child.pid, 0.0), _cpu_seconds_of(child.pid))
+        self.cpu.append(time.process_time() + sum(self._children.values()))
+
+    def summary(self, started: float, batch_frames: int) -> dict:
+        if len(self.wall) < 2:
+            raise RuntimeError(f"only {len(self.wall)} PPO iteration(s) ran; pass --frames of at least "
+                               f"{2 * batch_frames} so that one is timed after the first")
+        timed_frames = (len(self.wall) - 1) * batch_frames
+        wall, cpu = self.wall[-1] - self.wall[0], self.cpu[-1] - self.cpu[0]
+        return {"fps": timed_frames / wall, "fps_per_cpu_s": timed_frames / cpu, "timed_frames": timed_frames,
+                "timed_wall_s": wall, "timed_cpu_s": cpu, "first_iteration_end_s": self.wall[0] - started,
+                "iteration_s": [b - a for a, b in zip(self.wall, self.wall[1:])]}
+
+
+# ====================================================================== builders of the task's instances

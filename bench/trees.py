@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import git_sha, positive_int, write_json
+from _common import Stamps, git_sha, positive_int, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = REPO / "bench" / "results" / "trees.json"
@@ -50,15 +50,13 @@ def child(overrides: list[str], frames: int) -> None:
 
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = compose("train", overrides=[*overrides, *FIXED, f"total_frames={frames}"])
-    stamps = []
+    stamps, started = Stamps(), time.perf_counter()
     with tempfile.TemporaryDirectory() as out_dir:
-        train(cfg, out_dir, progress=False,
-              on_iteration=lambda f, _: stamps.append((f, time.perf_counter(), time.process_time())))
-    if len(stamps) < 2:
-        raise SystemExit(f"bench/trees.py: {frames} frames is one PPO iteration; pass --frames of at least two")
-    (f0, t0, c0), (f1, t1, c1) = stamps[0], stamps[-1]
+        train(cfg, out_dir, progress=False, on_iteration=lambda *_: stamps.stamp())
+    rates = stamps.summary(started, cfg.ppo.num_envs * cfg.ppo.steps_per_env)  # refuses a single iteration
     precision, why = precision_choice(cfg.model.precision)
-    print(json.dumps({"tree": str(Path(flowrl.__file__).parents[1]), "fps": (f1 - f0) / (t1 - t0), "fpcs": (f1 - f0) / (c1 - c0), "frames_timed": f1 - f0,
+    print(json.dumps({"tree": str(Path(flowrl.__file__).parents[1]), "fps": rates["fps"],
+                      "fpcs": rates["fps_per_cpu_s"], "frames_timed": rates["timed_frames"],
                       "precision": precision, "precision_reason": why}))
 
 
