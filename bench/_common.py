@@ -30,13 +30,16 @@ def git_sha() -> str | None:
         return None
 
 
-def _cpu_seconds_of(pid: int) -> float:
-    """User + system CPU seconds of process ``pid`` (all its threads) from /proc; 0 where it is gone."""
+def cpu_seconds_of(pid: int) -> float | None:
+    """User + system CPU seconds of process ``pid`` (all its threads) from /proc; None where it is gone.
+
+    A gone process has no reading: each caller says what that means for its sum (keep the last one seen, or NaN).
+    """
     try:
         with open(f"/proc/{pid}/stat") as f:
             fields = f.read().rsplit(")", 1)[1].split()  # the command name may contain spaces
     except OSError:
-        return 0.0
+        return None
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (proc(5))
 
 
@@ -54,7 +57,7 @@ class Stamps:
         self.wall.append(time.perf_counter())
         # every thread of this process (torch, llvmpipe's rasterisers) and of its env worker processes
         for child in multiprocessing.active_children():
-            self._children[child.pid] = max(self._children.get(child.pid, 0.0), _cpu_seconds_of(child.pid))
+            self._children[child.pid] = max(self._children.get(child.pid, 0.0), cpu_seconds_of(child.pid) or 0.0)
         self.cpu.append(time.process_time() + sum(self._children.values()))
 
     def summary(self, started: float, batch_frames: int) -> dict:

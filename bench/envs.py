@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when this file is not run as a script
-from _common import git_sha, positive_int, write_json  # noqa: E402
+from _common import cpu_seconds_of, git_sha, positive_int, write_json  # noqa: E402
 import torchrl
 from torchrl.envs import ParallelEnv
 from tqdm import tqdm
@@ -52,16 +52,6 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "envs.json"
 
 
 # ------------------------------------------------------------------ CPU time of the working processes
-def _cpu_seconds_of(pid: int) -> float:
-    """User + system CPU seconds of process ``pid`` (all its threads), from /proc; NaN where there is none."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()  # the command name may contain spaces
-    except OSError:
-        return math.nan
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (proc(5))
-
-
 # ------------------------------------------------------------------ what is measured
 class FlowrlMeter:
     """A flowrl env (in-process or ParallelEnv) driven with random actions, as a collector drives it."""
@@ -85,7 +75,9 @@ class FlowrlMeter:
         self._td = td
 
     def cpu_seconds(self) -> float:
-        return time.process_time() + sum(_cpu_seconds_of(pid) for pid in self.worker_pids)
+        """This process's CPU seconds plus its workers'; NaN if a worker is gone (its share is then unknown)."""
+        readings = [cpu_seconds_of(pid) for pid in self.worker_pids]
+        return time.process_time() + sum(math.nan if r is None else r for r in readings)
 
     def close(self) -> None:
         self.env.close()
