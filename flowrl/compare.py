@@ -77,7 +77,9 @@ def write_outputs(result: dict, out: Path) -> tuple[str, list[Path]]:
 def main() -> None:
     import hydra
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import refuse_unknown_choices, require_config_dir
+
+    refuse_unknown_choices("flowrl-compare")
 
     @hydra.main(config_path=str(require_config_dir()), config_name="compare", version_base="1.3")
     @report_user_errors("flowrl-compare")

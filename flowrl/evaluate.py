@@ -163,7 +163,9 @@ def format_table(summary: dict) -> str:
 def main() -> None:
     import hydra
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import refuse_unknown_choices, require_config_dir
+
+    refuse_unknown_choices("flowrl-eval")
 
     @hydra.main(config_path=str(require_config_dir()), config_name="eval", version_base="1.3")
     @report_user_errors("flowrl-eval")

@@ -292,7 +292,9 @@ def main() -> None:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
-    from flowrl.config import require_config_dir
+    from flowrl.config import refuse_unknown_choices, require_config_dir
+
+    refuse_unknown_choices("flowrl-train")
 
     @hydra.main(config_path=str(require_config_dir()), config_name="train", version_base="1.3")
     @report_user_errors("flowrl-train")

@@ -8,6 +8,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from flowrl import demo
+from flowrl.config import CONFIG_DIR, check_group_choices
 from flowrl.config_check import check_train_config
 from flowrl.errors import UserValueError, report_user_errors
 
@@ -74,6 +75,40 @@ def test_every_command_reports_a_user_error_in_one_line(tmp_path, command):
         code, err = command(main, *args)
         assert code == 2 and err.strip().splitlines() == [err.strip()] and expected in err, (args, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no .partial, no output folder left behind
+
+
+def test_an_unknown_group_choice_is_one_line_listing_the_group_s_options(command):
+    from flowrl import evaluate, train
+    from flowrl.flow import train_flow
+
+    inputs = sorted(p.stem for p in (CONFIG_DIR / "input").glob("*.yaml"))
+    assert {"image", "stack", "diff", "flow", "flow_gt"} <= set(inputs)
+    cases = [
+        (train.main, ["input=imag"], f"flowrl-train: error: input=imag is not one of flowrl's input options: "
+                                     f"{', '.join(inputs)}"),
+        (train.main, ["-m", "input=image,fow_gt"], "flowrl-train: error: input=fow_gt is not one of"),
+        (train.main, ["env=chaser"], "env=chaser is not one of flowrl's env options: catcher2d, catcher3d, chaser2d,"),
+        (train.main, ["+experiment=decisve"], "experiment=decisve is not one of flowrl's experiment options: "),
+        (evaluate.main, ["input=x"], "flowrl-eval: error: input=x is not one of"),
+        (train_flow.main, ["schedule=fast"], "flowrl-flow-train: error: schedule=fast is not one of flowrl's "
+                                             "schedule options: code, cpu"),
+    ]
+    for main, args, expected in cases:
+        code, err = command(main, *args)
+        assert code == 2 and err.strip().splitlines() == [err.strip()] and expected in err, (args, err)
+
+
+@pytest.mark.parametrize("overrides", [
+    ["input=diff", "env=catcher2d"],                 # valid choices
+    ["hydra/launcher=joblib"],                       # Hydra's groups have options from its plugins too
+    ["input=image,diff", "seed=range(2)"],           # a valid sweep, a range sweep of a value
+    ["input=glob(st*)"],                             # a glob: Hydra expands it
+    ["input.frame_gap=2", "experiment=null"],        # a value inside a group, a null choice
+    ["~debug", "input=foo", "--cfg", "job"],         # Hydra's flags: the whole line is left to Hydra
+    ["hydra.searchpath=[file:///elsewhere]", "input=mine"],  # a user's own options may live there
+])
+def test_the_choice_check_leaves_alone_what_it_cannot_be_sure_of(overrides):
+    check_group_choices(overrides)
 
 
 def test_hydra_full_error_still_shows_the_traceback(tmp_path, command, monkeypatch):

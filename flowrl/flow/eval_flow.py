@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
+from flowrl.config import FLOW_CONFIG_DIR, refuse_unknown_choices, require_config_dir
 from flowrl.config_check import check_flow_eval_config
 from flowrl.errors import report_user_errors
 from flowrl.flow.dataset import load_pairs
@@ -54,6 +54,8 @@ def evaluate_checkpoint(checkpoint: str | Path, dataset: str | Path, out_dir: st
 
 def main() -> None:
     import hydra
+
+    refuse_unknown_choices("flowrl-flow-eval", FLOW_CONFIG_DIR)
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_eval", version_base="1.3")
     @report_user_errors("flowrl-flow-eval")

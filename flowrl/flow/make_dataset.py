@@ -19,7 +19,7 @@ import torch
 from tqdm import tqdm
 
 from flowrl import keys
-from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
+from flowrl.config import FLOW_CONFIG_DIR, refuse_unknown_choices, require_config_dir
 from flowrl.config_check import check_flow_data_config
 from flowrl.envs import TASKS, make_env
 from flowrl.errors import RunExistsError, UserValueError, report_user_errors
@@ -118,6 +118,8 @@ def generate(out: Path, task: str, teacher: str = "gt", pairs: int = 20_000, fra
 def main() -> None:
     import hydra
     from omegaconf import OmegaConf
+
+    refuse_unknown_choices("flowrl-flow-data", FLOW_CONFIG_DIR)
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_data", version_base="1.3")
     @report_user_errors("flowrl-flow-data")

@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from flowrl.config import FLOW_CONFIG_DIR, require_config_dir
+from flowrl.config import FLOW_CONFIG_DIR, refuse_unknown_choices, require_config_dir
 from flowrl.config_check import check_flow_train_config
 from flowrl.errors import FlowrlUserError, UserValueError, report_user_errors
 from flowrl.flow.dataset import FlowPairs, load_pairs
@@ -169,6 +169,8 @@ def train(task: str, dataset: str | Path, out_dir: str | Path, schedule: FlowSch
 def main() -> None:
     import hydra
     from omegaconf import OmegaConf
+
+    refuse_unknown_choices("flowrl-flow-train", FLOW_CONFIG_DIR)
 
     @hydra.main(config_path=str(require_config_dir(FLOW_CONFIG_DIR)), config_name="flow_train", version_base="1.3")
     @report_user_errors("flowrl-flow-train")
