@@ -63,8 +63,11 @@ def check_group_choices(overrides: list[str], directory: Path = CONFIG_DIR) -> N
         elif override.is_sweep_override():
             continue  # glob, range, interval: Hydra expands them
         else:
-            choices = [override.value()]
+            value = override.value()
+            choices = value if isinstance(value, list) else [value]  # a list selects several options at once
         for choice in choices:
+            if isinstance(choice, str) and "${" in choice:
+                continue  # an interpolation: Hydra resolves it
             if choice is not None and str(choice) not in options:
                 raise UserValueError(f"{override.key_or_group}={choice} is not one of flowrl's "
                                      f"{override.key_or_group} options: {', '.join(options)}")

@@ -89,6 +89,7 @@ def test_an_unknown_group_choice_is_one_line_listing_the_group_s_options(command
         (train.main, ["-m", "input=image,fow_gt"], "flowrl-train: error: input=fow_gt is not one of"),
         (train.main, ["env=chaser"], "env=chaser is not one of flowrl's env options: catcher2d, catcher3d, chaser2d,"),
         (train.main, ["+experiment=decisve"], "experiment=decisve is not one of flowrl's experiment options: "),
+        (train.main, ["+experiment=[cpu_quick,nope]"], "experiment=nope is not one of"),
         (evaluate.main, ["input=x"], "flowrl-eval: error: input=x is not one of"),
         (train_flow.main, ["schedule=fast"], "flowrl-flow-train: error: schedule=fast is not one of flowrl's "
                                              "schedule options: code, cpu"),
@@ -104,6 +105,8 @@ def test_an_unknown_group_choice_is_one_line_listing_the_group_s_options(command
     ["input=image,diff", "seed=range(2)"],           # a valid sweep, a range sweep of a value
     ["input=glob(st*)"],                             # a glob: Hydra expands it
     ["input.frame_gap=2", "experiment=null"],        # a value inside a group, a null choice
+    ["+experiment=[cpu_quick,cpu_learning]"],         # a list selects several options
+    ["input=${oc.env:MY_INPUT}"],                    # an interpolation: Hydra resolves it
     ["~debug", "input=foo", "--cfg", "job"],         # Hydra's flags: the whole line is left to Hydra
     ["hydra.searchpath=[file:///elsewhere]", "input=mine"],  # a user's own options may live there
 ])
