@@ -2,7 +2,7 @@
 # Evidence of learning on a CPU (README "Learning on a CPU"): Chaser2d with the image-difference input and the ball
 # at 0.25 m/s, the slowest speed of the paper's speed experiment (§4.2), so that the fingertip can stay within the
 # 17.3 mm scoring radius once it follows the ball (5 mm per step instead of 20). As the supplement does at that speed,
-# the previous frame is two steps back (frame gap 2). 2,048,000 frames (~1.5 h at ~400 frames/s on one core), the
+# the previous frame is two steps back (frame gap 2). 2,048,000 frames (~1 h 50 min at ~310 frames/s on one core), the
 # CPU-scale lr of cpu_quick; everything else is the code's PPO.
 #   flowrl-train experiment=cpu_learning && flowrl-eval run_dir=outputs/train/chaser2d-diff-v0.25-s0
 defaults:
