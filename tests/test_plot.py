@@ -233,6 +233,37 @@ def test_condition_settings_may_differ_between_conditions_but_not_between_seeds(
         plot_sweep(tmp_path)
 
 
+def test_a_setting_derived_from_the_condition_may_differ_between_conditions(tmp_path):
+    # The figure sweeps set the value loss from the input: the LSTM's own, per-sample for every other input.
+    derived = "${oc.select:input.figure_value_loss,per_sample}"
+
+    def config(inp, seed, lstm_loss=None):
+        cfg = base_config(inp=inp, seed=seed, ppo={"num_envs": 8, "lr": 1e-4, "value_loss": derived})
+        if lstm_loss is not None:
+            cfg["input"]["figure_value_loss"] = lstm_loss
+        return cfg
+
+    for seed in range(2):
+        write_run(tmp_path, f"image-{seed}", config("image", seed), STEPS, np.full(STEPS.shape, 1.0))
+        write_run(tmp_path, f"lstm-{seed}", config("lstm", seed, "all_pairs"), STEPS, np.full(STEPS.shape, 2.0))
+    markdown = plot_sweep(tmp_path, out=tmp_path / "plots")[-1].read_text()
+    assert table_cells(markdown, "2D Chaser")["Image"] == "1.00 ± 0.00 (2)"
+    # Two seeds of one condition that resolve it differently are still refused.
+    write_run(tmp_path, "lstm-2", config("lstm", 2, "per_sample"), STEPS, np.full(STEPS.shape, 2.0))
+    with pytest.raises(SweepError, match="seeds of chaser2d/lstm/nature runs disagree on input.figure_value_loss"):
+        plot_sweep(tmp_path)
+
+
+def test_a_derived_setting_set_by_hand_in_one_run_is_still_refused(tmp_path):
+    derived = "${oc.select:input.figure_value_loss,per_sample}"
+    write_run(tmp_path, "image", base_config(inp="image", ppo={"num_envs": 8, "lr": 1e-4, "value_loss": derived}),
+              STEPS, STEPS)
+    write_run(tmp_path, "lstm", base_config(inp="lstm", ppo={"num_envs": 8, "lr": 1e-4, "value_loss": "all_pairs"}),
+              STEPS, STEPS)
+    with pytest.raises(SweepError, match="runs disagree on ppo.value_loss"):
+        plot_sweep(tmp_path)
+
+
 def test_a_sweep_copied_twice_is_an_error(tmp_path):
     write_run(tmp_path, "one/chaser2d-image-s0", base_config(), STEPS, STEPS)
     write_run(tmp_path, "two/chaser2d-image-s0", base_config(), STEPS, STEPS)

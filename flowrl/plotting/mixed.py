@@ -7,6 +7,8 @@ keys:
 
 * keys under ``env.``, ``input.`` and ``model.`` come with the condition (a task's frame gap, an input's
   transforms, the Fig. 6 frame gap at speed 0.25), so they may differ between conditions, never within one;
+* so do keys that every run derives from those by the same interpolation (the figure sweeps' ``ppo.value_loss:
+  ${oc.select:input.figure_value_loss,per_sample}``: the LSTM's value loss is part of the LSTM condition);
 * every other key must be the same in all runs, except ``seed``, the bookkeeping in ``EXECUTION_KEYS``, and what
   the caller passes in ``ignore``.
 """
@@ -44,6 +46,12 @@ def _first_difference(runs: Sequence[Run], keys: Iterable[str]) -> tuple[str, di
     return None
 
 
+def _derived_alike(runs: Sequence[Run], key: str) -> bool:
+    """Whether every run derives ``key`` from its condition's settings by the same expression."""
+    expressions = {run.derived.get(key) for run in runs}
+    return len(expressions) == 1 and None not in expressions
+
+
 def _describe(key: str, seen: dict[str, Run]) -> str:
     shown = [f"{value} in {run.path}" for value, run in list(seen.items())[:3]]
     more = f" and {len(seen) - 3} more values" if len(seen) > 3 else ""
@@ -54,7 +62,7 @@ def check_same_setup(runs: Sequence[Run], ignore: Sequence[str] = ()) -> None:
     """Raises ``SweepError`` naming the first differing key if ``runs`` do not share one training setup."""
     skip = (*EXECUTION_KEYS, *ignore)
     keys = {key for run in runs for key in run.config if not _matches(key, skip)}
-    shared = [key for key in keys if not _matches(key, CONDITION_SCOPES)]
+    shared = [key for key in keys if not _matches(key, CONDITION_SCOPES) and not _derived_alike(runs, key)]
     difference = _first_difference(runs, shared)
     if difference is not None:
         raise SweepError(f"mixed directory: {_describe(*difference)}; plot one sweep at a time, or pass "

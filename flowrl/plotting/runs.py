@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import csv
 import logging
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,9 @@ class Run:
     config: dict[str, Any]
     steps: np.ndarray
     values: np.ndarray
+    derived: dict[str, str] = field(default_factory=dict)
+    """Keys whose saved value is an interpolation of the condition's settings, e.g. ``ppo.value_loss:
+    ${oc.select:input.figure_value_loss,per_sample}`` (the LSTM's value loss), with that expression."""
 
 
 def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
@@ -83,6 +87,16 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     except OmegaConfBaseException:  # an interpolation that needs the training app (e.g. ${hydra:...}): keep it
         container = OmegaConf.to_container(cfg, resolve=False)
     return flatten(container)
+
+
+_CONDITION_REFERENCE = re.compile(r"\$\{[^}]*\b(env|input|model)\.")
+
+
+def read_derived(run_dir: Path) -> dict[str, str]:
+    """The keys of the run's saved config whose value interpolates an ``env.``, ``input.`` or ``model.`` setting,
+    each with its unresolved expression (see ``Run.derived``)."""
+    raw = flatten(OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=False))
+    return {key: value for key, value in raw.items() if isinstance(value, str) and _CONDITION_REFERENCE.search(value)}
 
 
 def read_experiment(run_dir: Path) -> str | None:
@@ -149,7 +163,7 @@ def load_runs(sweep_dir: str | Path, metric: str = "train/score") -> list[Run]:
             empty.append(run_dir)
             continue
         runs.append(Run(run_dir, condition_of(config, run_dir), int(config["seed"]), read_experiment(run_dir),
-                        config, steps, values))
+                        config, steps, values, read_derived(run_dir)))
     if empty:
         names = [str(p.relative_to(sweep_dir)) for p in empty]
         more = f" and {len(names) - 5} more" if len(names) > 5 else ""
