@@ -23,7 +23,7 @@ CITATIONS = {
     "a path into the specifications": r"\bspec/",
     "a section or item of a specification": r"(?i:\bspec(?:'s)?\s*(?:§|bugs?\s*\d|items?\s*\d))",
     "a specification file": r"\b(?:agent|envs)\.md\b",
-    "a guide": r"\bguides/|\b(?:perf_cpu|house_style)\b",
+    "a guide": r"\bguides/|\b(?:perf_cpu|house_style)\b|(?i:\bthe\s+(?:perf(?:ormance)?|style|torchrl)\s+guide)",
     "the shared material folder": r"(?:\.\./|/work/)shared\b|\bshared/(?:spec|guides|paper)",
     "an issue number": r"(?i:\bissues?\s*#?\s*\d+)",
     "an unnamed issue": r"(?i:\b(?:the|this|that)\s+issue(?:'s)?\b)",
@@ -53,7 +53,7 @@ def test_the_scan_sees_the_repository():
 @pytest.mark.parametrize("line", [
     "(spec/agent.md §4.1)", "Faithful quirks (spec §9): bug 2", "see envs.md", "(guides/perf_cpu.md)",
     "the 10x target of issue #2", "CPU reproduction (issue 7)", "The issue's targets", "spec bug 10",
-    "(§9 item 5)", "../shared/spec", "Spec §2.2: disk",
+    "(§9 item 5)", "../shared/spec", "Spec §2.2: disk", "the perf guide's prototype", "as the style guide says",
 ])
 def test_each_citation_form_is_caught(line):
     assert citations_in(line), line
