@@ -1,0 +1,3 @@
+- seed=10
+- input=flow_gt
+- experiment=decisive
