@@ -18,10 +18,7 @@ from __future__ import annotations
 from collections import defaultdict
 from typing import Iterable, Sequence
 
-from flowrl.plotting.runs import Condition, Run, SweepError
-
-CONDITION_SCOPES = ("env", "input", "model")
-"""Config subtrees that belong to the condition of a run."""
+from flowrl.plotting.runs import CONDITION_SCOPES, Condition, Run, SweepError
 
 EXECUTION_KEYS = ("seed", "run_name", "device", "threads", "resume", "checkpoint_every_frames", "eval.video",
                   "logger")

@@ -89,7 +89,9 @@ def read_config(run_dir: Path) -> dict[str, Any]:
     return flatten(container)
 
 
-_CONDITION_REFERENCE = re.compile(r"\$\{[^}]*\b(env|input|model)\.")
+CONDITION_SCOPES = ("env", "input", "model")
+"""Config subtrees that belong to the condition of a run."""
+_CONDITION_REFERENCE = re.compile(r"\$\{[^}]*\b(?:" + "|".join(CONDITION_SCOPES) + r")\.")
 
 
 def read_derived(run_dir: Path) -> dict[str, str]:
