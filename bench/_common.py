@@ -69,6 +69,3 @@ class Stamps:
         return {"fps": timed_frames / wall, "fps_per_cpu_s": timed_frames / cpu, "timed_frames": timed_frames,
                 "timed_wall_s": wall, "timed_cpu_s": cpu, "first_iteration_end_s": self.wall[0] - started,
                 "iteration_s": [b - a for a, b in zip(self.wall, self.wall[1:])]}
-
-
-# ====================================================================== builders of the task's instances

@@ -51,7 +51,6 @@ TARGET_PER_CORE_2D = 400.0
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "envs.json"
 
 
-# ------------------------------------------------------------------ CPU time of the working processes
 # ------------------------------------------------------------------ what is measured
 class FlowrlMeter:
     """A flowrl env (in-process or ParallelEnv) driven with random actions, as a collector drives it."""

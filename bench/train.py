@@ -149,6 +149,7 @@ def sb3_ppo_kwargs(ppo) -> dict:
                 max_grad_norm=ppo.max_grad_norm, gamma=ppo.gamma, gae_lambda=ppo.lmbda, device="cpu", verbose=0)
 
 
+# ====================================================================== builders of the task's instances
 def _low_poly_builder(report: dict):
     """A ``make_env`` whose Chaser2d has coarser built-in geom meshes: MuJoCo tessellates spheres, capsules and
     cylinders from the model's ``vis.quality`` when a renderer is made, so the model is changed as it is loaded
