@@ -81,7 +81,11 @@ def flatten(node: Any, prefix: str = "") -> dict[str, Any]:
 
 def read_config(run_dir: Path) -> dict[str, Any]:
     """The run's saved job config, interpolations resolved (``${env.frame_gap}``, ``run_name``), flattened."""
-    cfg = OmegaConf.load(run_dir / CONFIG)
+    return resolved_settings(OmegaConf.load(run_dir / CONFIG))
+
+
+def resolved_settings(cfg) -> dict[str, Any]:
+    """A saved job config (as loaded), interpolations resolved where they can be, flattened."""
     try:
         container = OmegaConf.to_container(cfg, resolve=True)
     except OmegaConfBaseException:  # an interpolation that needs the training app (e.g. ${hydra:...}): keep it
@@ -94,10 +98,10 @@ CONDITION_SCOPES = ("env", "input", "model")
 _CONDITION_REFERENCE = re.compile(r"\$\{[^}]*\b(?:" + "|".join(CONDITION_SCOPES) + r")\.")
 
 
-def read_derived(run_dir: Path) -> dict[str, str]:
-    """The keys of the run's saved config whose value interpolates an ``env.``, ``input.`` or ``model.`` setting,
-    each with its unresolved expression (see ``Run.derived``)."""
-    raw = flatten(OmegaConf.to_container(OmegaConf.load(run_dir / CONFIG), resolve=False))
+def derived_settings(cfg) -> dict[str, str]:
+    """The keys of a saved job config (as loaded) whose value interpolates an ``env.``, ``input.`` or ``model.``
+    setting, each with its unresolved expression (see ``Run.derived``)."""
+    raw = flatten(OmegaConf.to_container(cfg, resolve=False))
     return {key: value for key, value in raw.items() if isinstance(value, str) and _CONDITION_REFERENCE.search(value)}
 
 
@@ -159,13 +163,14 @@ def load_runs(sweep_dir: str | Path, metric: str = "train/score") -> list[Run]:
                          f"(a multirun sweep dir such as multirun/fig5_dynamic, or one run's dir)")
     runs, empty = [], []
     for run_dir in run_dirs:
-        config = read_config(run_dir)
+        saved = OmegaConf.load(run_dir / CONFIG)
+        config = resolved_settings(saved)
         steps, values = read_curve(run_dir, metric)
         if steps.size == 0:
             empty.append(run_dir)
             continue
         runs.append(Run(run_dir, condition_of(config, run_dir), int(config["seed"]), read_experiment(run_dir),
-                        config, steps, values, read_derived(run_dir)))
+                        config, steps, values, derived_settings(saved)))
     if empty:
         names = [str(p.relative_to(sweep_dir)) for p in empty]
         more = f" and {len(names) - 5} more" if len(names) > 5 else ""
