@@ -46,11 +46,11 @@ def check_group_choices(overrides: list[str], directory: Path = CONFIG_DIR) -> N
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import OverrideParseException
 
-    if any(arg.startswith("-") and arg not in ("-m", "--multirun") for arg in overrides) or any(
-            arg.startswith(("hydra.searchpath", "+hydra.searchpath")) for arg in overrides):
+    overrides = [arg for arg in overrides if arg not in ("-m", "--multirun")]  # the one flag that changes no choice
+    if any(arg.startswith(("-", "hydra.searchpath", "+hydra.searchpath")) for arg in overrides):
         return
     try:
-        parsed = OverridesParser.create().parse_overrides([arg for arg in overrides if arg not in ("-m", "--multirun")])
+        parsed = OverridesParser.create().parse_overrides(overrides)
     except OverrideParseException:
         return  # Hydra reports its own grammar errors
     groups = group_options(directory)
