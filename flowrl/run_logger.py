@@ -56,14 +56,15 @@ class RunLogger:
 
         Each file's kept rows go to ``<file>.tmp`` beside it, are fsynced and renamed over the file, so a kill at
         any moment leaves either the old file or the trimmed one, never a partial one (a stale ``.tmp`` from a
-        kill is overwritten by the next resume).
+        kill is overwritten by the next resume). Kept rows are written as TorchRL's CSV logger writes them, so a
+        resumed run's files are byte for byte those of a run that was never interrupted.
         """
         for path in sorted(self.scalars_dir.glob("**/*.csv")):
             with path.open(newline="") as f:
                 rows = [row for row in csv.reader(f) if row and int(float(row[0])) <= step]
             tmp = path.with_name(path.name + ".tmp")
             with tmp.open("w", newline="") as f:
-                csv.writer(f).writerows(rows)
+                csv.writer(f, lineterminator="\n").writerows(rows)  # TorchRL's CSVLogger ends rows with \n
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)

@@ -25,6 +25,24 @@ def test_resume_trims_rows_past_the_checkpoint_and_creates_no_empty_folders(tmp_
     assert not list(tmp_path.rglob("*.tmp"))
 
 
+def test_a_resumed_run_writes_the_same_bytes_as_an_uninterrupted_one(tmp_path):
+    """The trim rewrites kept rows in TorchRL's own format (one ``\\n`` per row), so a resumed curve has one
+    line ending throughout, and its files equal those of a run that logged the same rows without a break."""
+    resumed, straight = tmp_path / "resumed", tmp_path / "straight"
+    logged_run(resumed)
+    logger = RunLogger(resumed, "logs")
+    logger.resume_from(128)
+    logger.log_metrics({METRIC: 4.0, "loss/loss_critic": 2.0}, 192)
+    reference = RunLogger(straight, "logs")
+    for step, value in ((64, 1.0), (128, 2.5), (192, 4.0)):
+        reference.log_metrics({METRIC: value, "loss/loss_critic": value / 2}, step)
+    files = sorted(p.relative_to(straight) for p in straight.rglob("*.csv"))
+    assert len(files) == 2
+    for name in files:
+        assert (resumed / name).read_bytes() == (straight / name).read_bytes(), name
+    assert b"\r" not in (resumed / files[0]).read_bytes()
+
+
 def test_a_kill_right_after_the_trimmed_copy_is_written_leaves_the_curves_intact(tmp_path):
     logged_run(tmp_path)
     csv_path = tmp_path / "logs" / "scalars" / f"{METRIC}.csv"
