@@ -124,6 +124,47 @@ def step(env, td, actions):
     return env.step(td)["next"]
 
 
+def tracking_actions(probe, num_envs: int, lead: float) -> np.ndarray:
+    """A scripted arm: PD torques towards the inverse-kinematics pose that puts the fingertip where the ball will be.
+
+    Reads the true ball state from the physics (it is a test script, not an agent) and leads the ball by ``lead``
+    seconds, so that the fingertip spends part of an episode within the bonus radius and part outside. The goal is
+    pulled into the reachable ring (2 cm to 20.5 cm from the base), and the shoulder's error is wrapped to a half turn.
+    """
+    actions = np.zeros((num_envs, 2))
+    for i in range(num_envs):
+        q, dq = probe.arm_qpos(i), probe.arm_qvel(i)
+        goal = probe.ball_qpos(i) + lead * probe.ball_qvel(i)
+        goal *= min(1.0, 0.205 / max(np.linalg.norm(goal), 1e-9))
+        goal *= max(1.0, 0.02 / max(np.linalg.norm(goal), 1e-9))
+        q0, q1 = angles_for_fingertip(*goal, elbow=1.0 if q[1] >= 0 else -1.0)
+        error = np.array([(q0 - q[0] + math.pi) % (2 * math.pi) - math.pi, q1 - q[1]])
+        actions[i] = np.clip(30.0 * error - dq, -1, 1)
+    return actions
+
+
+def scripted_episode(env, lead: float = 0.04) -> dict[str, np.ndarray]:
+    """One full episode of every instance of ``env`` under ``tracking_actions``, as ``[steps, num_envs, ...]`` arrays.
+
+    Per step: the planar fingertip-ball distance before the step (what the reward and score must be computed
+    from), the action, the reward and score the env returned, the ball's position in the physics after the step and
+    the position the observation reports.
+    """
+    probe, n = Arm2dProbe(env), env.num_envs
+    td = env.reset()
+    record = {name: [] for name in ("planar", "action", "reward", "score", "ball", "observed_ball")}
+    for _ in range(env.MAX_STEPS):
+        record["planar"].append([probe.planar_distance(i) for i in range(n)])
+        action = tracking_actions(probe, n, lead)
+        td = step(env, td, action)
+        record["action"].append(action)
+        record["reward"].append(td[keys.REWARD][:, 0].numpy())
+        record["score"].append(td[keys.SCORE][:, 0].numpy())
+        record["ball"].append(np.stack([probe.ball_qpos(i) for i in range(n)]))
+        record["observed_ball"].append(td[keys.OBJECT_POSITION].numpy())
+    return {name: np.array(values) for name, values in record.items()}
+
+
 @pytest.fixture
 def make():
     """``make(task, **kwargs)`` builds an env through the registry and closes it after the test."""
@@ -179,5 +220,6 @@ def arm2d():
         CAMERA_HEIGHT=CAMERA_HEIGHT, CAMERA_FOVY_DEG=CAMERA_FOVY_DEG,
         effective_radius=effective_radius, shaping=shaping, distance_3d=distance_3d,
         fingertip_from_angles=fingertip_from_angles, angles_for_fingertip=angles_for_fingertip,
-        pinhole_projection=pinhole_projection, Probe=Arm2dProbe, step=step, ball_mask=ball_mask,
+        pinhole_projection=pinhole_projection, Probe=Arm2dProbe, step=step, tracking_actions=tracking_actions,
+        scripted_episode=scripted_episode, ball_mask=ball_mask,
         fingertip_mask=fingertip_mask, centroid=centroid, frame_of=frame_of)

@@ -20,21 +20,6 @@ def headings(velocities):
     return np.arctan2(velocities[:, 1], velocities[:, 0]) % (2 * math.pi)
 
 
-def tracking_actions(probe, num_envs, lead):
-    """A scripted catcher: PD torques towards the IK pose that puts the fingertip where the ball will be."""
-    actions = np.zeros((num_envs, 2))
-    for i in range(num_envs):
-        q, dq = probe.arm_qpos(i), probe.arm_qvel(i)
-        goal = probe.ball_qpos(i) + lead * probe.ball_qvel(i)
-        goal *= min(1.0, 0.205 / max(np.linalg.norm(goal), 1e-9))
-        elbow = 1.0 if q[1] >= 0 else -1.0
-        c1 = np.clip((goal @ goal - 0.1 ** 2 - 0.11 ** 2) / (2 * 0.1 * 0.11), -1, 1)
-        q1 = elbow * math.acos(c1)
-        q0 = math.atan2(goal[1], goal[0]) - math.atan2(0.11 * math.sin(q1), 0.1 + 0.11 * math.cos(q1))
-        actions[i] = np.clip(30.0 * (np.array([q0, q1]) - q) - dq, -1, 1)
-    return actions
-
-
 # ---------------------------------------------------------------------------------------------- reset
 def test_reset_draws_follow_the_spec(make):
     """x ~ U(0.05, 0.2), y = 0.25, heading U(195 deg, 345 deg), speed exactly v."""
@@ -221,20 +206,8 @@ def test_stale_ball_after_a_catch(make, arm2d, forward_after_respawn):
 def scripted_rollout(arm2d):
     """A full episode of 4 envs at 0.3 m/s under the tracking script, recording the pre-step geometry."""
     env = make_env(TASK, num_envs=4, seed=1, target_velocity=0.3)
-    probe = arm2d.Probe(env)
-    td = env.reset()
-    record = {name: [] for name in ("planar", "action", "reward", "score", "ball", "observed_ball")}
-    for _ in range(env.MAX_STEPS):
-        record["planar"].append([probe.planar_distance(i) for i in range(4)])
-        action = tracking_actions(probe, 4, lead=0.04)
-        td = arm2d.step(env, td, action)
-        record["action"].append(action)
-        record["reward"].append(td[keys.REWARD][:, 0].numpy())
-        record["score"].append(td[keys.SCORE][:, 0].numpy())
-        record["ball"].append(np.stack([probe.ball_qpos(i) for i in range(4)]))
-        record["observed_ball"].append(td[keys.OBJECT_POSITION].numpy())
+    yield arm2d.scripted_episode(env)
     env.close()
-    return {name: np.array(values) for name, values in record.items()}
 
 
 def test_score_counts_catches_from_the_pre_step_distance(scripted_rollout, arm2d):

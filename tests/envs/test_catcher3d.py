@@ -6,7 +6,6 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.envs import check_env_specs
 
 from flowrl import keys
@@ -15,7 +14,7 @@ from flowrl.envs._fetch import split_views
 from flowrl.envs.catcher3d import Catcher3dEnv
 from flowrl.envs.keepup3d import KeepUp3dEnv
 
-from _fetch_tools import BALL_ORIGIN, G, H, ball_dofs, grip_site  # tests/envs/_fetch_tools.py
+from _fetch_tools import BALL_ORIGIN, G, H, ball_dofs, grip_site, step  # tests/envs/_fetch_tools.py
 
 BASE = np.array([0.2869 + 0.4049, 0.2641 + 0.48, 0.0])  # base_link origin once its slides are set
 
@@ -32,12 +31,6 @@ def keepup():
     env = KeepUp3dEnv(num_envs=1, seed=0)
     yield env
     env.close()
-
-
-def step(env, action):
-    """Steps with ``action`` (broadcast to the batch) and returns the "next" tensordict."""
-    action = torch.as_tensor(np.asarray(action), dtype=torch.float32).expand(env.action_spec.shape)
-    return env.step(TensorDict({keys.ACTION: action}, batch_size=env.batch_size))["next"]
 
 
 # ---------------------------------------------------------------------- scene (both tasks)

@@ -14,27 +14,6 @@ from _stats import assert_uniform, reset_draws  # tests/envs/_stats.py
 TASK = "chaser2d"
 
 
-def tracking_actions(probe, num_envs, lead):
-    """A scripted chaser: PD torques towards the IK pose that puts the fingertip where the ball will be.
-
-    Reads the true ball state from the physics (it is a test script, not an agent) and leads the ball by
-    ``lead`` seconds, so the fingertip spends part of the episode within the bonus radius and part outside.
-    """
-    actions = np.zeros((num_envs, 2))
-    for i in range(num_envs):
-        q, dq = probe.arm_qpos(i), probe.arm_qvel(i)
-        goal = probe.ball_qpos(i) + lead * probe.ball_qvel(i)
-        goal *= min(1.0, 0.205 / max(np.linalg.norm(goal), 1e-9))
-        goal *= max(1.0, 0.02 / max(np.linalg.norm(goal), 1e-9))
-        elbow = 1.0 if q[1] >= 0 else -1.0
-        c1 = np.clip((goal @ goal - 0.1 ** 2 - 0.11 ** 2) / (2 * 0.1 * 0.11), -1, 1)
-        q1 = elbow * math.acos(c1)
-        q0 = math.atan2(goal[1], goal[0]) - math.atan2(0.11 * math.sin(q1), 0.1 + 0.11 * math.cos(q1))
-        error = np.array([(q0 - q[0] + math.pi) % (2 * math.pi) - math.pi, q1 - q[1]])
-        actions[i] = np.clip(30.0 * error - dq, -1, 1)
-    return actions
-
-
 # ---------------------------------------------------------------------------------------------- geometry
 def test_fingertip_and_ball_positions_follow_the_joints(make, arm2d):
     env = make(TASK, num_envs=1, seed=0)
@@ -181,19 +160,8 @@ def test_reward_distance_before_or_after_the_physics_step(make, arm2d, after_ste
 def scripted_rollout(arm2d):
     """A full episode of 4 envs under the tracking script; records what the env saw before each step."""
     env = make_env(TASK, num_envs=4, seed=1)
-    probe = arm2d.Probe(env)
-    td = env.reset()
-    record = {name: [] for name in ("planar", "action", "reward", "score", "ball")}
-    for _ in range(env.MAX_STEPS):
-        record["planar"].append([probe.planar_distance(i) for i in range(4)])
-        action = tracking_actions(probe, 4, lead=0.04)
-        td = arm2d.step(env, td, action)
-        record["action"].append(action)
-        record["reward"].append(td[keys.REWARD][:, 0].numpy())
-        record["score"].append(td[keys.SCORE][:, 0].numpy())
-        record["ball"].append(np.stack([probe.ball_qpos(i) for i in range(4)]))
+    yield arm2d.scripted_episode(env)
     env.close()
-    return {name: np.array(values) for name, values in record.items()}
 
 
 def test_score_counts_steps_with_the_pre_step_distance_inside_the_radius(scripted_rollout, arm2d):

@@ -3,13 +3,11 @@
 import mujoco
 import numpy as np
 import pytest
-import torch
-from tensordict import TensorDict
 
 from flowrl import keys
 from flowrl.envs.keepup3d import KeepUp3dEnv, KeepUp3dHighPenaltyEnv, roll_pitch
 
-from _fetch_tools import BALL_ORIGIN, G, H, ball_dofs, grip_site  # tests/envs/_fetch_tools.py
+from _fetch_tools import BALL_ORIGIN, G, H, ball_dofs, grip_site, step  # tests/envs/_fetch_tools.py
 
 
 @pytest.fixture(scope="module")
@@ -17,12 +15,6 @@ def env():
     env = KeepUp3dEnv(num_envs=1, seed=0)
     yield env
     env.close()
-
-
-def step(env, action):
-    """Steps with ``action`` (broadcast to the batch) and returns the "next" tensordict."""
-    action = torch.as_tensor(np.asarray(action), dtype=torch.float32).expand(env.action_spec.shape)
-    return env.step(TensorDict({keys.ACTION: action}, batch_size=env.batch_size))["next"]
 
 
 def drop_ball_at(env, planar_offset):
