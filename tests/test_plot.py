@@ -328,3 +328,54 @@ def test_a_long_figure_title_stays_inside_the_figure(panels):
     extent, figure = text.get_window_extent(canvas.get_renderer()), fig.bbox
     assert figure.x0 <= extent.x0 and extent.x1 <= figure.x1
     assert fitted.split() == title.split() and (panels == 3 or "\n" in fitted)
+
+
+@pytest.mark.parametrize("panels, labels", [
+    (1, ["Image", "Image stack", "Image difference", "Flow, ground truth", "LSTM", "LSTM, per-sample value loss"]),
+    (3, ["Image", "Image stack", "Image difference"]),
+])
+def test_the_legend_fits_the_figure_and_keeps_its_columns_where_they_fit(panels, labels):
+    """Long labels on a one-panel figure: fewer columns, every entry inside the figure. Short labels on three
+    panels: all in one row, as asked."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from flowrl.plotting.draw import PANEL_INCHES, fit_legend
+
+    fig = Figure(figsize=(PANEL_INCHES[0] * panels, PANEL_INCHES[1] + 0.9), layout="constrained")
+    axes = fig.subplots(1, panels, squeeze=False).ravel()
+    handles = [axes[0].plot([0, 1], [i, i])[0] for i in range(len(labels))]
+    legend = fit_legend(fig, handles, labels, columns=len(labels) if panels == 3 else 2)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer, figure = canvas.get_renderer(), fig.bbox
+    texts = legend.get_texts()
+    assert [t.get_text() for t in texts] == labels and len(fig.legends) == 1
+    for text in texts:
+        extent = text.get_window_extent(renderer)
+        assert figure.x0 <= extent.x0 and extent.x1 <= figure.x1, text.get_text()
+    rows = {round(t.get_window_extent(renderer).y0) for t in texts}
+    assert len(rows) == (1 if panels == 3 else len(labels))
+
+
+def test_a_legend_of_many_rows_makes_the_figure_taller_not_the_panels_shorter():
+    """Six one-column rows against three: the panel keeps its height (within 3%), the figure grows."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from flowrl.plotting.draw import LEGEND_ROWS, PANEL_INCHES, fit_legend
+
+    def panel_and_figure_height(entries: int) -> tuple[float, float]:
+        fig = Figure(figsize=(PANEL_INCHES[0], PANEL_INCHES[1] + 0.9), layout="constrained")
+        ax = fig.subplots()
+        fig.suptitle("a title")
+        handles = [ax.plot([0, 1], [i, i])[0] for i in range(entries)]
+        fit_legend(fig, handles, [f"condition {i}" for i in range(entries)], columns=1)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return ax.get_window_extent(canvas.get_renderer()).height, fig.get_figheight()
+
+    short_panel, short_figure = panel_and_figure_height(LEGEND_ROWS)
+    long_panel, long_figure = panel_and_figure_height(2 * LEGEND_ROWS)
+    assert long_panel == pytest.approx(short_panel, rel=0.03)
+    assert long_figure > short_figure == PANEL_INCHES[1] + 0.9

@@ -18,6 +18,8 @@ from flowrl.plotting.aggregate import SeedCurve
 
 PANEL_INCHES = (4.2, 3.0)
 TITLE_CHARS_PER_INCH = 9
+LEGEND_ROWS = 3
+"""Legend rows that the space below the panels holds; each row beyond makes the figure that much taller."""
 """How many characters of the (12 pt) figure title fit in an inch of figure width, with room to spare."""
 
 
@@ -58,6 +60,23 @@ def fit_title(title: str, width_inches: float) -> str:
     return textwrap.fill(title, width=max(20, int(TITLE_CHARS_PER_INCH * width_inches)), break_long_words=False)
 
 
+def fit_legend(fig, handles: list, labels: list[str], columns: int):
+    """The figure's legend below its panels, in at most ``columns`` columns: fewer where long labels would make it
+    wider than the figure (matplotlib would cut it off at both edges). Rows beyond ``LEGEND_ROWS`` make the figure
+    taller by their height, so that the panels keep theirs."""
+    for ncols in range(columns, 0, -1):
+        legend = fig.legend(handles, labels, loc="outside lower center", ncols=ncols, frameon=False)
+        fig.draw_without_rendering()
+        if ncols == 1 or legend.get_window_extent().width <= fig.bbox.width:
+            break
+        legend.remove()
+    rows = math.ceil(len(labels) / ncols)
+    if rows > LEGEND_ROWS:
+        row_inches = legend.get_window_extent().height / fig.dpi / rows
+        fig.set_figheight(fig.get_figheight() + (rows - LEGEND_ROWS) * row_inches)
+    return legend
+
+
 def _legend_and_save(fig, axes, title: str, path: Path) -> Path:
     """One legend for all panels, below them, about two entries per panel column wide."""
     handles, labels = {}, []
@@ -68,8 +87,7 @@ def _legend_and_save(fig, axes, title: str, path: Path) -> Path:
                 labels.append(label)
     fig.suptitle(fit_title(title, fig.get_figwidth()))
     columns = len({ax.get_subplotspec().colspan.start for ax in axes})
-    fig.legend([handles[label] for label in labels], labels, loc="outside lower center",
-               ncols=max(1, min(len(labels), 2 * columns)), frameon=False)
+    fit_legend(fig, [handles[label] for label in labels], labels, max(1, min(len(labels), 2 * columns)))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     return path
