@@ -218,6 +218,8 @@ def bad_plan(tmp_path, **changes) -> Path:
     (lambda root, tmp: write_run(root, "image", 13, eval_seed=7),
      "run image-s13: eval.json was made with seed=7, the plan requires eval_seed=2000003; rerun flowrl-eval "
      "run_dir=<the run> seed=2000003"),
+    (lambda root, tmp: (write_run(root, "image", 13) / "logs/scalars/train/score.csv").open("a").write("20481,nan\n"),
+     "run image-s13: train/score.csv has the non-finite score nan at step 20481; the run's log is broken"),
 ])
 def test_a_run_the_plan_does_not_admit_is_one_line_naming_it(sweep, command, make, expected):
     root, plan = sweep

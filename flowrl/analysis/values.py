@@ -127,11 +127,18 @@ def read_eval(path: Path, config: dict[str, Any], plan: Plan, name: str) -> dict
 
 
 def read_curves(run_dir: Path, name: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The score and progress curves of the run, with a broken CSV reported as this run's error."""
+    """The score and progress curves of the run, with a broken CSV or a non-finite score reported as this run's
+    error (a NaN would otherwise pass silently into the secondary metric's mean)."""
     try:
-        return {metric: read_curve(run_dir, metric) for metric in (SCORE_CURVE, PROGRESS_CURVE)}
+        curves = {metric: read_curve(run_dir, metric) for metric in (SCORE_CURVE, PROGRESS_CURVE)}
     except SweepError as err:
         raise RunValueError(f"run {name}: {err}") from None
+    steps, values = curves[SCORE_CURVE]
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise RunValueError(f"run {name}: {SCORE_CURVE}.csv has the non-finite score {values[bad][0]} at step "
+                            f"{steps[bad][0]:.0f}; the run's log is broken: rerun the run or move it out of sweep_dir")
+    return curves
 
 
 def train_score_last(steps: np.ndarray, values: np.ndarray, plan: Plan) -> float | None:
