@@ -1,0 +1,3 @@
+- seed=11
+- input=flow_gt
+- experiment=decisive

@@ -1,0 +1,3 @@
+- seed=11
+- input=stack
+- experiment=decisive
