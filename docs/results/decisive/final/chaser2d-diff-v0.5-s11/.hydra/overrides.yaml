@@ -1,0 +1,3 @@
+- seed=11
+- input=diff
+- experiment=decisive
