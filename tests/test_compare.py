@@ -147,6 +147,9 @@ def test_compare_end_to_end_matches_the_hand_computed_values(sweep, tmp_path):
     assert "| 1 | the flow agent beats image | **supported** |" in markdown
     assert f"{main['t']:.3f}" in markdown and "stack (in no comparison)" in markdown
     assert "## Incomplete runs (left out)" in markdown and "`diff-s12`" in markdown
+    # flow_gt, image and diff x 5 seeds planned; 3 + 3 + 2 complete (stack is in no confirmatory comparison)
+    assert result["confirmatory_runs"] == {"inputs": ["flow_gt", "image", "diff"], "planned": 15, "completed": 8}
+    assert "Confirmatory runs completed: 8 of 15 planned" in markdown and "**7 are missing or incomplete**" in markdown
 
 
 def test_out_defaults_to_the_sweep_s_compare_folder(sweep, command):

@@ -38,6 +38,14 @@ def conditions(plan: Plan, runs: Sequence[RunValues], incomplete: Sequence[Incom
     return out
 
 
+def confirmatory_runs(plan: Plan, runs: Sequence[RunValues]) -> dict:
+    """How many of the planned confirmatory runs (every seed of every input a confirmatory comparison names) are
+    complete: the plan's stopping point is all of them, so the report says up front how far the sweep got."""
+    names = list(dict.fromkeys(name for c in plan.comparisons for name in (c.a, c.b)))
+    done = {(r.input, r.seed) for r in runs if r.input in names and r.seed in plan.seeds}
+    return {"inputs": names, "planned": len(names) * len(plan.seeds), "completed": len(done)}
+
+
 def _finite(value: Any) -> Any:
     """NaN or infinity would make compare.json invalid JSON (and mislead): they must not reach it."""
     if isinstance(value, float) and not math.isfinite(value):
@@ -62,7 +70,8 @@ def build_result(sweep_dir: Path, plan_file: Path, plan: Plan, runs: Sequence[Ru
         "sweep_dir": str(sweep_dir), "plan_file": str(plan_file), "plan": plan.to_dict(),
         "software": {name: version(name) for name in ("numpy", "scipy", "statsmodels")},
         "runs": [asdict(r) for r in runs], "incomplete_runs": [asdict(r) for r in incomplete],
-        "conditions": conditions(plan, runs, incomplete), "claims": [asdict(c) for c in claims],
+        "conditions": conditions(plan, runs, incomplete), "confirmatory_runs": confirmatory_runs(plan, runs),
+        "claims": [asdict(c) for c in claims],
         "primary": metric_block(plan.metric, primary),
         "secondary": None if secondary is None else metric_block(plan.secondary, secondary),
     })
@@ -124,6 +133,12 @@ def format_markdown(result: dict) -> str:
              f"at least {plan['min_seeds']} completed seeds a side for a verdict; {plan['episodes']} eval "
              f"episodes per run. Verdicts use the primary metric `{plan['metric']}` only. "
              f"({', '.join(f'{k} {v}' for k, v in result['software'].items())})", ""]
+    count = result["confirmatory_runs"]
+    shortfall = count["planned"] - count["completed"]
+    lines += [f"Confirmatory runs completed: {count['completed']} of {count['planned']} planned "
+              f"({', '.join(count['inputs'])} x {len(plan['seeds'])} seeds)."
+              + (f" **{shortfall} are missing or incomplete**: the verdicts use only the completed runs, and the "
+                 f"Conditions table lists the rest." if shortfall else ""), ""]
 
     lines += ["## Claims", "", *_table(["claim", "text", "verdict", "comparisons"],
                                        [[c["claim"], c["text"] or EMPTY, f"**{c['verdict']}**",
