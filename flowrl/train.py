@@ -6,7 +6,8 @@ shuffled minibatches (whole env rows for the LSTM agent), Adam with a global gra
 ``checkpoint_every_frames`` the run saves ``checkpoint.pt`` (agent, optimiser, normaliser statistics, frame count,
 RNG state); ``resume=true`` continues from it with the CSV curves trimmed to the checkpoint, so they go on without
 gaps or duplicates, and refuses a config that is another run (``flowrl.run_checkpoint``). A non-finite loss, gradient
-or parameter, or a policy far beyond its action bounds, stops the run before that update is checkpointed.
+or parameter, or a policy far beyond its action bounds, stops the run before that update is checkpointed. While a
+run trains, its directory is locked (``flowrl.run_lock``): a second launch of it is refused until the first ends.
 
 Example:
     flowrl-train env=chaser2d input=diff debug=cpu
@@ -41,6 +42,7 @@ from flowrl.rollout_gae import RolloutValueGAE, collection_policy
 from flowrl.run_checkpoint import (RUN_CONFIG, apply_resumed_settings, check_identity, flat_settings, identity,
                                    load_agent_state, load_checkpoint, save_checkpoint, saved_identity,
                                    write_run_config)
+from flowrl.run_lock import RunLock
 from flowrl.run_logger import RunLogger, last_logged_step
 from flowrl.train_env import freeze_normalizers, make_train_env
 from flowrl.transforms.episode_sum import EPISODE_RETURN, EPISODE_SCORE
@@ -126,6 +128,14 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True, hydra_con
     """
     check_train_config(cfg)
     out_dir = Path(out_dir)
+    with RunLock(out_dir):  # before anything reads or writes the run: a second launch must not touch it
+        return _train_held(cfg, out_dir, progress, hydra_config, on_iteration, make_base_env)
+
+
+def _train_held(cfg: DictConfig, out_dir: Path, progress: bool, hydra_config: DictConfig | None,
+                on_iteration: Callable[[int, dict[str, float]], None] | None,
+                make_base_env: Callable[..., EnvBase]) -> dict[str, float]:
+    """:func:`train`, once this process holds ``out_dir``."""
     ppo = cfg.ppo
     checkpoint_path = out_dir / "checkpoint.pt"
     if not cfg.resume and (checkpoint_path.exists() or (out_dir / "logs").exists()):

@@ -12,6 +12,7 @@ from flowrl import train as train_module
 from flowrl.errors import FlowrlUserError
 from flowrl.evaluate import evaluate_run, load_run
 from flowrl.run_checkpoint import CHANGES_LOG, RUN_CONFIG
+from flowrl.run_lock import LOCK_NAME
 from flowrl.run_logger import RunLogger
 
 TINY = {"ppo.num_envs": 2, "ppo.steps_per_env": 32, "total_frames": 64, "eval.episodes": 0,
@@ -27,8 +28,9 @@ NEW_FIELDS = ("identity", "agent_shapes", "config")
 
 
 def file_hashes(root):
+    """Every file of the run but the lock, which names whichever launch held the directory last."""
     return {p.relative_to(root): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+            if p.is_file() and p.name != LOCK_NAME}
 
 
 def curve_steps(run_dir):
