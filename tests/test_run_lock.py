@@ -26,7 +26,7 @@ def test_a_held_run_is_refused_naming_its_holder_and_free_again_once_released(tm
 
 def test_a_killed_holder_leaves_no_stale_lock(tmp_path):
     holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
-        import sys, time
+        import time
         from flowrl.run_lock import RunLock
         with RunLock({str(tmp_path)!r}):
             print("held", flush=True)
