@@ -86,10 +86,10 @@ class Plan:
     def total_frames(self) -> int:
         return self.setting["total_frames"]
 
-    def inputs(self) -> list[str]:
-        """Every input a comparison names, in the plan's order."""
-        names = [name for c in (*self.comparisons, *self.indicative) for name in (c.a, c.b)]
-        return list(dict.fromkeys(names))
+    def inputs(self, indicative: bool = True) -> list[str]:
+        """Every input a comparison names (with ``indicative=False``, a confirmatory one), in the plan's order."""
+        comparisons = (*self.comparisons, *self.indicative) if indicative else self.comparisons
+        return list(dict.fromkeys(name for c in comparisons for name in (c.a, c.b)))
 
     def to_dict(self) -> dict[str, Any]:
         """The plan as plain data (for compare.json, so the result file says what it tested)."""

@@ -41,7 +41,7 @@ def conditions(plan: Plan, runs: Sequence[RunValues], incomplete: Sequence[Incom
 def confirmatory_runs(plan: Plan, runs: Sequence[RunValues]) -> dict:
     """How many of the planned confirmatory runs (every seed of every input a confirmatory comparison names) are
     complete: the plan's stopping point is all of them, so the report says up front how far the sweep got."""
-    names = list(dict.fromkeys(name for c in plan.comparisons for name in (c.a, c.b)))
+    names = plan.inputs(indicative=False)
     done = {(r.input, r.seed) for r in runs if r.input in names and r.seed in plan.seeds}
     return {"inputs": names, "planned": len(names) * len(plan.seeds), "completed": len(done)}
 
