@@ -34,6 +34,7 @@ from flowrl.config_check import check_train_config
 from flowrl.envs import make_env
 from flowrl.errors import FlowrlUserError, RunExistsError, report_user_errors
 from flowrl.first_episode import first_episodes
+from flowrl.interruption import interruptions_kept
 from flowrl.model_config import perception_network
 from flowrl.modules.actor_critic import ActorCritic, make_actor_critic, recurrent_env_transforms
 from flowrl.modules.trunk import resolve_precision
@@ -128,7 +129,8 @@ def train(cfg: DictConfig, out_dir: str | Path, progress: bool = True, hydra_con
     """
     check_train_config(cfg)
     out_dir = Path(out_dir)
-    with RunLock(out_dir):  # before anything reads or writes the run: a second launch must not touch it
+    # RunLock before anything reads or writes the run: a second launch must not touch it
+    with interruptions_kept(), RunLock(out_dir):
         return _train_held(cfg, out_dir, progress, hydra_config, on_iteration, make_base_env)
 
 

@@ -183,3 +183,28 @@ def test_a_non_finite_parameter_after_an_update_stops_the_run(compose_train, tmp
         params[0].view(-1)[0] = float("nan")
     with pytest.raises(train_module.TrainingDivergedError, match="a parameter of the agent is non-finite .* frame 32"):
         train_module.check_update(agent, params, batch, 1.0, 32, tmp_path / "checkpoint.pt")
+
+
+def test_an_interruption_during_the_ppo_loss_leaves_train_as_itself(compose_train, tmp_path, monkeypatch):
+    """submitit's timeout handler requeues a SLURM job and calls ``sys.exit`` wherever the run is: in the PPO loss,
+    that is inside tensordict's ``to_module`` context, whose exit used to turn it into a RuntimeError that Hydra
+    records as a failed job. The interruption must leave ``train`` as the same SystemExit, with its exit code."""
+    real = train_module.make_ppo_loss
+
+    def interrupted(*args, **kwargs):
+        loss = real(*args, **kwargs)
+
+        def exit_in_the_loss(module, inputs):
+            if torch.is_grad_enabled():  # the loss's forward pass; collection and GAE run without grad
+                sys.exit(-7)
+
+        first_conv = next(m for m in loss.actor_network.modules() if isinstance(m, torch.nn.Conv2d))
+        first_conv.register_forward_pre_hook(exit_in_the_loss)
+        return loss
+
+    monkeypatch.setattr(train_module, "make_ppo_loss", interrupted)
+    cfg = compose_train("env=chaser2d", "input=image", *TINY)
+    with pytest.raises(SystemExit) as exited:
+        train_module.train(cfg, tmp_path, progress=False)
+    assert exited.value.code == -7
+    assert not (tmp_path / "checkpoint.pt").exists()  # it stopped in the first update, before any checkpoint
