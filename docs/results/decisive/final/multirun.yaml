@@ -112,11 +112,11 @@ hydra:
     - hydra.sweep.dir=docs/results/decisive/final
     task:
     - experiment=decisive
-    - input=image,flow_gt
+    - input=stack,diff
   job:
     name: train
     chdir: false
-    override_dirname: experiment=decisive,input=image,flow_gt
+    override_dirname: experiment=decisive,input=stack,diff
     id: ???
     num: ???
     config_name: train

@@ -1,0 +1,3 @@
+- seed=12
+- input=diff
+- experiment=decisive

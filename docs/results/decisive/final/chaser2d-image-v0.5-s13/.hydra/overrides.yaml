@@ -1,0 +1,3 @@
+- seed=13
+- input=image
+- experiment=decisive
