@@ -1,0 +1,3 @@
+- seed=13
+- input=flow_gt
+- experiment=decisive
