@@ -112,11 +112,11 @@ hydra:
     - hydra.sweep.dir=docs/results/decisive/final
     task:
     - experiment=decisive
-    - input=stack,diff
+    - input=image,flow_gt
   job:
     name: train
     chdir: false
-    override_dirname: experiment=decisive,input=stack,diff
+    override_dirname: experiment=decisive,input=image,flow_gt
     id: ???
     num: ???
     config_name: train
