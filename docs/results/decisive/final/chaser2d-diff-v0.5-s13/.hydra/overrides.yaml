@@ -1,0 +1,3 @@
+- seed=13
+- input=diff
+- experiment=decisive
