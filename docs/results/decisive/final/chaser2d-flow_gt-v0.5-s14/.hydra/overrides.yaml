@@ -1,0 +1,3 @@
+- seed=14
+- input=flow_gt
+- experiment=decisive
