@@ -1,0 +1,3 @@
+- seed=14
+- input=diff
+- experiment=decisive
