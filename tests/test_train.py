@@ -180,7 +180,7 @@ def test_a_non_finite_parameter_after_an_update_stops_the_run(compose_train, tmp
     params = list(agent.actor.parameters())
     train_module.check_update(agent, params, batch, 1.0, 32, tmp_path / "checkpoint.pt")  # a healthy agent passes
     with torch.no_grad():
-        params[0].view(-1)[0] = float("nan")
+        params[0][(0,) * params[0].dim()] = float("nan")  # not view(-1): bf16 makes conv weights channels-last
     with pytest.raises(train_module.TrainingDivergedError, match="a parameter of the agent is non-finite .* frame 32"):
         train_module.check_update(agent, params, batch, 1.0, 32, tmp_path / "checkpoint.pt")
 

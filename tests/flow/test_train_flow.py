@@ -83,12 +83,14 @@ def test_eval_reports_the_metrics_of_the_checkpoint_and_draws_panels(tmp_path):
 
     data = square_dataset(tmp_path / "d.h5", episodes=20)
     train("chaser2d", data, tmp_path / "run", FlowSchedule(steps=2), batch_size=4, progress=False)
-    metrics = evaluate_checkpoint(tmp_path / "run" / "tinyflownet.pt", data, tmp_path / "eval", panels=1)
+    # float32 pinned: "auto" runs bf16 on a CPU with native bf16 units, whose rounding the plain forward below lacks
+    metrics = evaluate_checkpoint(tmp_path / "run" / "tinyflownet.pt", data, tmp_path / "eval", panels=1,
+                                  precision="float32")
     val = load_pairs(data, split="val")
     net = load_tinyflownet(tmp_path / "run" / "tinyflownet.pt").net
     with torch.no_grad():
         expected = flow_metrics(net(val.pairs.float() / 255)[0], val.flow)
-    assert metrics["pairs"] == len(val) == 6
+    assert metrics["pairs"] == len(val) == 6 and metrics["precision"] == "float32"
     assert metrics["epe"] == pytest.approx(expected["epe"]) and metrics["epe_zero_moving"] == pytest.approx(1.0)
     assert (tmp_path / "eval" / "pair_0_view0.png").exists() and (tmp_path / "eval" / "metrics.json").exists()
     from flowrl.modules.tinyflownet import TinyFlowNet, save_tinyflownet
