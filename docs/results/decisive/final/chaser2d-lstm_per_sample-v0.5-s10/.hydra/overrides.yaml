@@ -1,0 +1,3 @@
+- seed=10
+- input=lstm_per_sample
+- experiment=decisive
